@@ -1,0 +1,5 @@
+"""Command-line interface. Importing the command modules registers their subcommands."""
+
+from grasp_rl.cli.app import app, main
+
+__all__ = ["app", "main"]

@@ -1,0 +1,30 @@
+"""The `grasp-rl` command: one Typer app; each subcommand lives in its own module."""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from grasp_rl.errors import GraspRLError
+
+app = typer.Typer(
+    name="grasp-rl",
+    help="Learn, check and export grasps for a Barrett-like hand in MuJoCo.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def fail(message: str, code: int = 2) -> None:
+    """Print one readable error line and exit non-zero (no traceback)."""
+    print(f"grasp-rl: error: {message}", file=sys.stderr)
+    raise SystemExit(code)
+
+
+def main() -> None:
+    try:
+        app()
+    except GraspRLError as exc:
+        fail(str(exc))
