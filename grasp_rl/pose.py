@@ -7,6 +7,8 @@ here; the CLI converts from degrees.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import numpy.typing as npt
 from scipy.spatial.transform import Rotation
@@ -25,7 +27,10 @@ def pose_matrix(position: npt.ArrayLike, rpy: npt.ArrayLike) -> np.ndarray:
 def position_rpy(transform: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Inverse of `pose_matrix`: (position (3,), roll/pitch/yaw (3,) in radians)."""
     transform = np.asarray(transform, dtype=float)
-    rpy = Rotation.from_matrix(transform[:3, :3]).as_euler("xyz")
+    with warnings.catch_warnings():
+        # At pitch = ±90° SciPy warns and picks one of the equivalent angle pairs; that is fine.
+        warnings.simplefilter("ignore", UserWarning)
+        rpy = Rotation.from_matrix(transform[:3, :3]).as_euler("xyz")
     return transform[:3, 3].copy(), rpy
 
 
