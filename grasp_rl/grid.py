@@ -1,4 +1,4 @@
-"""The discretised search space: lattice cells of hand poses and spreads, and the moves between them.
+"""The discretised search space: lattice cells of hand poses and spreads, and moves between them.
 
 A cell is a tuple of ints ``(i, j, k, roll, pitch, yaw, spread)``:
 
