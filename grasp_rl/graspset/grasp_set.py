@@ -15,13 +15,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import trimesh
 
 from grasp_rl.graspset.errors import GraspSetError
 from grasp_rl.graspset.grasp import Grasp, as_array, as_float
 
 if TYPE_CHECKING:
-    import trimesh
-
     from grasp_rl.objects.model import GraspObject
 
 GRIPPER_TYPE = "barrett_bh8_like"
@@ -88,7 +87,11 @@ class GraspSet:
 
     @classmethod
     def from_object(cls, obj: GraspObject, **kwargs: Any) -> GraspSet:
-        """An empty set for a `GraspObject`; `file` is set when the set is exported."""
+        """An empty set for a `GraspObject`.
+
+        `scale` stays 1 and `file` empty: `export_grasp_set(..., obj.mesh)` writes the
+        object-frame mesh beside the grasp file and records its name.
+        """
         return cls(
             name=obj.name,
             mass=obj.mass,
@@ -147,7 +150,7 @@ class GraspSet:
         return self.with_grasps(kept if top is None else kept[:top])
 
     def best(self) -> Grasp:
-        """The grasp with the largest ε (the first found among equals)."""
+        """The grasp with the largest ε (the earliest in the set among equals)."""
         if not self.grasps:
             raise GraspSetError(f"grasp set {self.name!r} is empty")
         return self.sorted_by_epsilon().grasps[0]
@@ -163,8 +166,6 @@ class GraspSet:
 
     def load_mesh(self) -> trimesh.Trimesh:
         """The object-frame mesh: the mesh at `mesh_path()` scaled by `scale`."""
-        import trimesh
-
         mesh_path = self.mesh_path()
         if not mesh_path.is_file():
             raise GraspSetError(f"mesh file {mesh_path} of grasp set {self.name!r} is missing")
