@@ -1,0 +1,296 @@
+"""Collision check of the open hand against the object and the table, without physics.
+
+`HandCollisionChecker` answers "does the open hand, with its palm frame at `pose` in the object
+frame and the given spread, intersect the object or the table?". The grasp executor uses it to
+reject colliding poses before simulating, the search environment to mask moves.
+
+How it is fast: every shape is built once (hand geoms as fcl primitives or convex hulls, object
+convex parts as fcl convex hulls). The hand's geom poses relative to the palm frame depend only
+on the spread; they come from MuJoCo's forward kinematics of the hand model (flexion joints at
+0, i.e. straight) and are cached per spread value, so the hand is rigid per query. A query then
+moves the object into the palm frame (one transform), discards hand-geom / part pairs whose
+bounds are apart (numpy), and runs fcl's narrowphase on the rest. The table (the half-space
+z < 0 of the object frame) needs no fcl call: each geom's lowest point follows exactly from its
+support function.
+
+Penetration depth between non-convex BVH meshes reads as 0 in fcl, and a BVH misses a geom that
+lies wholly inside it; convex parts have neither problem, which is why the object is taken as
+its convex parts (the union MuJoCo collides too).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import fcl
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from grasp_rl import hand
+from grasp_rl.collision_shapes import HandGeoms, PlacedGeoms, convex_shape, subtree_bodies
+from grasp_rl.objects.model import GraspObject
+
+_CACHE_LIMIT = 4096  # postures kept per checker; a posture is ~G fcl objects
+
+
+@dataclass(frozen=True, eq=False)
+class _Posture:
+    """The open hand at one spread, rigid in the palm frame."""
+
+    geoms: PlacedGeoms  # geom frames, bounds and support data in the palm frame
+    objects: tuple[fcl.CollisionObject, ...]  # (G,) placed at `geoms.transforms`
+    manager: fcl.DynamicAABBTreeCollisionManager
+
+
+class HandCollisionChecker:
+    """Open-hand collision queries against one object (and the table) with python-fcl.
+
+    Args:
+        model: compiled MuJoCo model holding the hand (the hand alone or a whole scene). Its
+            collision geoms are those of the `palm_body` subtree with contype|conaffinity != 0.
+        obj: the object; its `convex_parts` (object frame) are what the hand is checked against.
+        table: also check against the table, the half-space z < 0 of the object frame.
+        margin: safety distance in metres: a pose collides when any hand geom comes closer than
+            this to the object or the table (fcl distance queries instead of boolean ones).
+        method: ``"pairwise"`` (bounds prefilter + narrowphase per pair, the faster here) or
+            ``"broadphase"`` (fcl's dynamic AABB tree manager).
+        palm_body, palm_site, spread_joints: names in the hand model. Spread joints tied to
+            another spread joint by a joint equality follow it through its polynomial; the
+            others are set to the spread value.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        obj: GraspObject,
+        *,
+        table: bool = True,
+        margin: float = 0.0,
+        method: Literal["pairwise", "broadphase"] = "pairwise",
+        palm_body: str = hand.PALM_BODY,
+        palm_site: str = hand.PALM_SITE,
+        spread_joints: tuple[str, ...] = hand.SPREAD_JOINTS,
+    ) -> None:
+        if not np.isfinite(margin) or margin < 0.0:
+            raise ValueError(f"margin must be finite and >= 0, got {margin}")
+        if method not in ("pairwise", "broadphase"):
+            raise ValueError(f"method must be 'pairwise' or 'broadphase', got {method!r}")
+        if not obj.convex_parts:
+            raise ValueError(f"object {obj.name!r} has no convex parts")
+        try:
+            palm = model.body(palm_body).id
+            self._site = model.site(palm_site).id
+            spread_ids = [model.joint(name).id for name in spread_joints]
+        except KeyError as err:
+            raise ValueError(f"hand model lacks a required element: {err}") from None
+        self.table, self.margin, self.method = table, float(margin), method
+        self._model, self._data = model, mujoco.MjData(model)
+        self._geoms = HandGeoms.from_model(model, palm)
+
+        # Open hand: every hinge/slide joint of the hand at 0 (straight), spread set per query.
+        inside = subtree_bodies(model, palm)
+        hand_joints = [
+            j
+            for j in range(model.njnt)
+            if inside[model.jnt_bodyid[j]]
+            and model.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+        ]
+        self._open_qpos = model.qpos0.copy()
+        self._open_qpos[model.jnt_qposadr[hand_joints]] = 0.0
+        self._spread_ids = spread_ids
+        limited = model.jnt_limited[spread_ids[0]]
+        self._spread_range = model.jnt_range[spread_ids[0]].copy() if limited else None
+        self._followers = {}  # joint id -> (leader joint id, polycoef (5,))
+        for e in range(model.neq):
+            a, b = model.eq_obj1id[e], model.eq_obj2id[e]
+            if model.eq_type[e] == mujoco.mjtEq.mjEQ_JOINT and a in spread_ids and b in spread_ids:
+                self._followers[a] = (b, model.eq_data[e, :5].copy())
+
+        parts = [convex_shape(part.vertices) for part in obj.convex_parts]
+        self._parts = [fcl.CollisionObject(shape, fcl.Transform()) for shape, _ in parts]
+        lo = np.array([v.min(axis=0) for _, v in parts])  # (P, 3)
+        hi = np.array([v.max(axis=0) for _, v in parts])
+        self._part_centres = 0.5 * (lo + hi)  # (P, 3) object-frame bounding boxes
+        self._part_halves = 0.5 * (hi - lo)  # (P, 3)
+        self._part_manager = fcl.DynamicAABBTreeCollisionManager()
+        self._part_manager.registerObjects(self._parts)
+        self._part_manager.setup()
+        self._request = fcl.CollisionRequest()
+        self._distance_request = fcl.DistanceRequest(enable_signed_distance=True)
+        self._postures: dict[float, _Posture] = {}
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, obj: GraspObject, **kwargs) -> HandCollisionChecker:
+        """Same as the constructor: the checker for the hand in `model` against `obj`."""
+        return cls(model, obj, **kwargs)
+
+    @classmethod
+    def for_object(cls, obj: GraspObject, **kwargs) -> HandCollisionChecker:
+        """The checker for the project's Barrett-like hand (`grasp_rl.hand`) against `obj`."""
+        return cls(hand.get_spec().compile(), obj, **kwargs)
+
+    @property
+    def hand_bodies(self) -> tuple[str, ...]:
+        """(G,) hand body of each collision geom, in the order of `geom_transforms`."""
+        return self._geoms.body_names
+
+    def geom_transforms(self, spread: float) -> np.ndarray:
+        """(G, 4, 4) the hand's collision geom frames in the palm frame of the open hand."""
+        return self._posture(spread).geoms.transforms.copy()
+
+    def collides(self, pose: npt.ArrayLike, spread: float) -> bool:
+        """True if the open hand at `pose` (4, 4) (palm in object frame) hits object or table."""
+        pose = _check_pose(pose)
+        posture = self._posture(spread)
+        if self.table and posture.geoms.lowest(pose[None, 2, :3])[0] + pose[2, 3] < self.margin:
+            return True
+        return self._hits_object(pose, posture)
+
+    def collides_many(self, poses: npt.ArrayLike, spread: float) -> np.ndarray:
+        """(K,) bool: `collides` for each of the poses (K, 4, 4) at one spread."""
+        poses = np.asarray(poses, dtype=float)
+        if poses.ndim != 3 or poses.shape[1:] != (4, 4):
+            raise ValueError(f"poses must have shape (K, 4, 4), got {poses.shape}")
+        posture = self._posture(spread)
+        hit = np.zeros(len(poses), dtype=bool)
+        if self.table and len(poses):
+            hit = posture.geoms.lowest(poses[:, 2, :3]) + poses[:, 2, 3] < self.margin
+        for k in np.flatnonzero(~hit):
+            hit[k] = self._hits_object(poses[k], posture)
+        return hit
+
+    def distance(self, pose: npt.ArrayLike, spread: float, *, table: bool | None = None) -> float:
+        """Signed minimum distance in metres from the open hand to the object (and the table
+        when `table`, default: as constructed); negative is penetration depth."""
+        pose = _check_pose(pose)
+        posture = self._posture(spread)
+        best = np.inf
+        if self.table if table is None else table:
+            best = float(posture.geoms.lowest(pose[None, 2, :3])[0] + pose[2, 3])
+        lower = self._pair_gaps(pose, posture)  # (P, G) lower bounds of the pair distances
+        self._place_parts(pose, range(len(self._parts)))
+        for flat in np.argsort(lower, axis=None):
+            p, g = np.unravel_index(flat, lower.shape)
+            if lower[p, g] >= best:  # every remaining pair is at least this far
+                break
+            pair = fcl.distance(posture.objects[g], self._parts[p], self._distance_request)
+            best = min(best, pair)
+        return float(best)
+
+    def contact_pairs(self, pose: npt.ArrayLike, spread: float) -> list[tuple[str, str]]:
+        """Every (hand body, "table" | "part <i>") pair in collision (within the margin)."""
+        pose = _check_pose(pose)
+        posture = self._posture(spread)
+        pairs: list[tuple[str, str]] = []
+        if self.table:
+            lowest = posture.geoms.heights(pose[None, 2, :3])[0] + pose[2, 3]
+            pairs += [(self.hand_bodies[g], "table") for g in np.flatnonzero(lowest < self.margin)]
+        self._place_parts(pose, range(len(self._parts)))
+        for p, part in enumerate(self._parts):
+            for g, geom in enumerate(posture.objects):
+                if self._pair_hits(geom, part):
+                    pairs.append((self.hand_bodies[g], f"part {p}"))
+        return list(dict.fromkeys(pairs))
+
+    # -- internals ---------------------------------------------------------------------------
+
+    def _posture(self, spread: float) -> _Posture:
+        key = round(float(spread), 9)  # nanoradians: far below any geometric effect
+        posture = self._postures.get(key)
+        if posture is None:
+            if len(self._postures) >= _CACHE_LIMIT:
+                self._postures.clear()
+            posture = self._postures[key] = self._compute_posture(key)
+        return posture
+
+    def _compute_posture(self, spread: float) -> _Posture:
+        if not np.isfinite(spread):
+            raise ValueError(f"spread must be finite, got {spread}")
+        if self._spread_range is not None:
+            lo, hi = self._spread_range
+            if not lo - 1e-6 <= spread <= hi + 1e-6:
+                raise ValueError(f"spread {spread} outside the joint range [{lo}, {hi}]")
+            spread = float(np.clip(spread, lo, hi))  # the cache key is rounded
+        model, data = self._model, self._data
+        qpos = self._open_qpos.copy()
+        adr = model.jnt_qposadr
+        for j in self._spread_ids:
+            qpos[adr[j]] = spread
+        for j, (leader, coef) in self._followers.items():  # MuJoCo: y - y0 = poly(x - x0)
+            x = qpos[adr[leader]] - model.qpos0[adr[leader]]
+            qpos[adr[j]] = model.qpos0[adr[j]] + np.polyval(coef[::-1], x)
+        data.qpos[:] = qpos
+        mujoco.mj_kinematics(model, data)
+        site = np.eye(4)
+        site[:3, :3] = data.site_xmat[self._site].reshape(3, 3)
+        site[:3, 3] = data.site_xpos[self._site]
+        ids = self._geoms.geom_ids
+        world = np.tile(np.eye(4), (len(ids), 1, 1))
+        world[:, :3, :3] = data.geom_xmat[ids].reshape(-1, 3, 3)
+        world[:, :3, 3] = data.geom_xpos[ids]
+        transforms = np.linalg.solve(site, world)  # (G, 4, 4) site^-1 @ geom
+        objects = tuple(
+            fcl.CollisionObject(shape, fcl.Transform(t[:3, :3], t[:3, 3]))
+            for shape, t in zip(self._geoms.shapes, transforms, strict=True)
+        )
+        manager = fcl.DynamicAABBTreeCollisionManager()
+        manager.registerObjects(list(objects))
+        manager.setup()
+        return _Posture(self._geoms.place(transforms), objects, manager)
+
+    def _pair_gaps(self, pose: np.ndarray, posture: _Posture) -> np.ndarray:
+        """(P, G) gap between each part's bounding box, seen as an axis-aligned box in the palm
+        frame, and each geom's bounds: a lower bound on the pair's distance."""
+        rot = pose[:3, :3]
+        centres = ((self._part_centres - pose[:3, 3]) @ rot)[:, None, :]  # (P, 1, 3)
+        halves = (self._part_halves @ np.abs(rot))[:, None, :]  # (P, 1, 3)
+        gap = np.maximum(posture.geoms.lo - centres, centres - posture.geoms.hi) - halves
+        gap = np.maximum(gap, 0.0)  # (P, G, 3)
+        return np.sqrt((gap * gap).sum(axis=-1))
+
+    def _place_parts(self, pose: np.ndarray, which) -> None:
+        """Put the given parts at the object's pose in the palm frame, pose^-1."""
+        rot_t = pose[:3, :3].T
+        transform = fcl.Transform(rot_t, -rot_t @ pose[:3, 3])
+        for p in which:
+            self._parts[p].setTransform(transform)
+
+    def _pair_hits(self, geom: fcl.CollisionObject, part: fcl.CollisionObject) -> bool:
+        if self.margin > 0.0:  # unsigned request: -1 when penetrating, which is < margin too
+            return fcl.distance(geom, part) < self.margin
+        return fcl.collide(geom, part, self._request) > 0
+
+    def _hits_object(self, pose: np.ndarray, posture: _Posture) -> bool:
+        if self.method == "broadphase":
+            return self._hits_object_broadphase(pose, posture)
+        near = self._pair_gaps(pose, posture) <= self.margin  # (P, G)
+        candidates = np.flatnonzero(near.any(axis=1))
+        if not len(candidates):
+            return False
+        self._place_parts(pose, candidates)
+        for p in candidates:
+            part = self._parts[p]
+            for g in np.flatnonzero(near[p]):
+                if self._pair_hits(posture.objects[g], part):
+                    return True
+        return False
+
+    def _hits_object_broadphase(self, pose: np.ndarray, posture: _Posture) -> bool:
+        self._place_parts(pose, range(len(self._parts)))
+        self._part_manager.update()
+        if self.margin > 0.0:
+            data = fcl.DistanceData()
+            posture.manager.distance(self._part_manager, data, fcl.defaultDistanceCallback)
+            return data.result.min_distance < self.margin
+        data = fcl.CollisionData(request=self._request)
+        posture.manager.collide(self._part_manager, data, fcl.defaultCollisionCallback)
+        return bool(data.result.is_collision)
+
+
+def _check_pose(pose: npt.ArrayLike) -> np.ndarray:
+    pose = np.asarray(pose, dtype=float)
+    if pose.shape != (4, 4):
+        raise ValueError(f"pose must have shape (4, 4), got {pose.shape}")
+    return pose
