@@ -1,0 +1,30 @@
+"""Tabular TD(λ) learning over a dynamic Q-table with the automatic value cutoff.
+
+Pure Python/numpy; no simulator. The pieces are reusable on their own (a cascade of
+learners builds one `QTable`, `EligibilityTraces` and `ValueCutoff` per learner):
+
+- `QTable`: values only for visited states and their available actions; removal for good.
+- `EligibilityTraces`: sparse replacing/accumulating traces.
+- `ValueCutoff`: the rule that removes grasps once known (or known to be bad).
+- `EpsilonSchedule`: ε per episode (constant, linear, exponential).
+- `save_state` / `load_state`: checkpoints as `.npz` + JSON, no pickle.
+"""
+
+from grasp_rl.agents.cutoff import ValueCutoff
+from grasp_rl.agents.exceptions import NoActionAvailable
+from grasp_rl.agents.qtable import QTable
+from grasp_rl.agents.schedules import EpsilonSchedule
+from grasp_rl.agents.serialize import decode_keys, encode_keys, load_state, save_state
+from grasp_rl.agents.traces import EligibilityTraces
+
+__all__ = [
+    "EligibilityTraces",
+    "EpsilonSchedule",
+    "NoActionAvailable",
+    "QTable",
+    "ValueCutoff",
+    "decode_keys",
+    "encode_keys",
+    "load_state",
+    "save_state",
+]
