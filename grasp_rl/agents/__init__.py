@@ -7,21 +7,28 @@ learners builds one `QTable`, `EligibilityTraces` and `ValueCutoff` per learner)
 - `EligibilityTraces`: sparse replacing/accumulating traces.
 - `ValueCutoff`: the rule that removes grasps once known (or known to be bad).
 - `EpsilonSchedule`: ε per episode (constant, linear, exponential).
+- `TDLambdaAgent` / `TDLambdaConfig`: SARSA(λ) or Watkins' Q(λ) built from them.
 - `save_state` / `load_state`: checkpoints as `.npz` + JSON, no pickle.
 """
 
+from grasp_rl.agents.config import TDLambdaConfig
 from grasp_rl.agents.cutoff import ValueCutoff
 from grasp_rl.agents.exceptions import NoActionAvailable
 from grasp_rl.agents.qtable import QTable
 from grasp_rl.agents.schedules import EpsilonSchedule
 from grasp_rl.agents.serialize import decode_keys, encode_keys, load_state, save_state
+from grasp_rl.agents.td_lambda import AgentCounters, CutoffEvent, TDLambdaAgent
 from grasp_rl.agents.traces import EligibilityTraces
 
 __all__ = [
+    "AgentCounters",
+    "CutoffEvent",
     "EligibilityTraces",
     "EpsilonSchedule",
     "NoActionAvailable",
     "QTable",
+    "TDLambdaAgent",
+    "TDLambdaConfig",
     "ValueCutoff",
     "decode_keys",
     "encode_keys",
