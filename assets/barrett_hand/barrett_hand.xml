@@ -20,9 +20,7 @@
   <compiler angle="radian" autolimits="true"/>
 
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"
-          noslip_iterations="2">
-    <flag multiccd="enable"/>
-  </option>
+          noslip_iterations="2"/>
 
   <default>
     <default class="barrett">

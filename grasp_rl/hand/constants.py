@@ -26,6 +26,52 @@ import mujoco
 
 from grasp_rl.paths import HAND_XML
 
+__all__ = [
+    "XML_PATH",
+    "MOCAP_BODY",
+    "PALM_BODY",
+    "FINGERS",
+    "FINGER_BODIES",
+    "HAND_BODIES",
+    "PALM_FREE_JOINT",
+    "SPREAD_JOINTS",
+    "PROXIMAL_JOINTS",
+    "DISTAL_JOINTS",
+    "FINGER_JOINTS",
+    "SPREAD_RANGE",
+    "PROXIMAL_RANGE",
+    "DISTAL_RANGE",
+    "JOINT_RANGES",
+    "DISTAL_RATIO",
+    "DISTAL_BEND",
+    "SPREAD_ACTUATOR",
+    "PROXIMAL_ACTUATORS",
+    "DISTAL_ACTUATORS",
+    "ACTUATORS",
+    "PROXIMAL_TORQUE_LIMIT",
+    "DISTAL_TORQUE_LIMIT",
+    "SPREAD_TORQUE_LIMIT",
+    "HAND_WELD",
+    "SPREAD_COUPLING",
+    "LOCK_EQUALITIES",
+    "PALM_SITE",
+    "TIP_SITES",
+    "SPREAD_AXES",
+    "KNUCKLE_LENGTH",
+    "PROXIMAL_AXIS_HEIGHT",
+    "F3_PROXIMAL_AXIS",
+    "PROXIMAL_LENGTH",
+    "DISTAL_LENGTH",
+    "HAND_CONTYPE",
+    "HAND_CONAFFINITY",
+    "WORLD_CONTYPE",
+    "WORLD_CONAFFINITY",
+    "TIMESTEP",
+    "IMPRATIO",
+    "NOSLIP_ITERATIONS",
+    "get_spec",
+]
+
 XML_PATH = HAND_XML
 """The hand's MJCF file."""
 
