@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import tempfile
 import tomllib
 import types
 import typing
@@ -18,6 +17,7 @@ from typing import Any, TypeVar
 
 import tomli_w
 
+from grasp_rl.atomic import write_bytes_atomic
 from grasp_rl.errors import ConfigError
 
 T = TypeVar("T")
@@ -138,22 +138,6 @@ def merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def write_atomic(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write bytes to `path` through a temporary file in the same folder and a rename, so
-    readers see the old file or the new one, never a half-written one."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def save_toml(config: Any, path: str | os.PathLike[str]) -> None:
     """Write a dataclass as TOML (atomically)."""
-    write_atomic(path, tomli_w.dumps(to_dict(config)).encode())
+    write_bytes_atomic(path, tomli_w.dumps(to_dict(config)).encode())

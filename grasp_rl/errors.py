@@ -16,3 +16,7 @@ class ConfigError(GraspRLError):
 
 class RunDirError(GraspRLError):
     """A run folder is missing, not a run, or cannot be written."""
+
+
+class OutputError(GraspRLError):
+    """An output file or folder cannot be written (missing folder, no permission, exists)."""

@@ -2,7 +2,8 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from grasp_rl.configio import from_dict, load_toml, save_toml, to_dict, write_atomic
+from grasp_rl.atomic import write_bytes_atomic
+from grasp_rl.configio import from_dict, load_toml, save_toml, to_dict
 from grasp_rl.errors import ConfigError
 
 
@@ -70,8 +71,8 @@ def test_atomic_write_keeps_the_old_file_on_failure(tmp_path, monkeypatch):
     def boom(*args, **kwargs):
         raise OSError("disk full")
 
-    monkeypatch.setattr("grasp_rl.configio.os.fsync", boom)
+    monkeypatch.setattr("grasp_rl.atomic.os.fsync", boom)
     with pytest.raises(OSError):
-        write_atomic(target, b"new")
+        write_bytes_atomic(target, b"new")
     assert target.read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.txt"]

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import trimesh
 
-from grasp_rl.graspset._atomic import atomic_write
+from grasp_rl.atomic import atomic_write
 from grasp_rl.graspset.errors import GraspSetError
 from grasp_rl.graspset.grasp_set import GraspSet
 from grasp_rl.graspset.hdf5 import save_h5
@@ -31,7 +31,7 @@ def _write_mesh(mesh: trimesh.Trimesh | str | os.PathLike[str], stem: Path) -> P
             include_texture=False,
             digits=OBJ_DIGITS,
         )
-        with atomic_write(dest) as tmp:
+        with atomic_write(dest, error=GraspSetError) as tmp:
             tmp.write_text(text, encoding="utf-8")
         return dest
     source = Path(mesh)
@@ -40,7 +40,7 @@ def _write_mesh(mesh: trimesh.Trimesh | str | os.PathLike[str], stem: Path) -> P
     dest = stem.parent / f"{stem.name}{source.suffix.lower()}"
     if dest.exists() and os.path.samefile(source, dest):
         return dest
-    with atomic_write(dest) as tmp:
+    with atomic_write(dest, error=GraspSetError) as tmp:
         shutil.copyfile(source, tmp)
     return dest
 

@@ -33,7 +33,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from grasp_rl.graspset._atomic import atomic_write
+from grasp_rl.atomic import atomic_write
 from grasp_rl.graspset.errors import GraspSetError
 from grasp_rl.graspset.grasp import HOLD_DIRECTIONS, JOINT_NAMES, Contacts, Grasp, rigid_mask
 from grasp_rl.graspset.grasp_set import GraspSet
@@ -127,7 +127,7 @@ def save_h5(grasp_set: GraspSet, path: str | os.PathLike[str]) -> Path:
     """Write `grasp_set` to `path` atomically; ValueError if a transform is not rigid."""
     path = Path(path)
     columns = _columns(grasp_set)
-    with atomic_write(path) as tmp, h5py.File(tmp, "w") as f:
+    with atomic_write(path, error=GraspSetError) as tmp, h5py.File(tmp, "w") as f:
         _write(f, grasp_set, columns)
     return path
 

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from grasp_rl.graspset._atomic import atomic_write
+from grasp_rl.atomic import atomic_write
 from grasp_rl.graspset.errors import GraspSetError
 from grasp_rl.graspset.grasp import HOLD_DIRECTIONS, JOINT_NAMES, Contacts, Grasp, rigid_mask
 from grasp_rl.graspset.grasp_set import GraspSet
@@ -137,7 +137,7 @@ def save_json(
     """Write `grasp_set` to `path` atomically; ValueError if a transform is not rigid."""
     path = Path(path)
     document = _document(grasp_set)
-    with atomic_write(path) as tmp, open(tmp, "w", encoding="utf-8") as handle:
+    with atomic_write(path, error=GraspSetError) as tmp, open(tmp, "w", encoding="utf-8") as handle:
         # dumps, not dump: only the one-shot encoder runs in C (about 10x faster).
         handle.write(json.dumps(document, allow_nan=False, indent=indent) + "\n")
     return path

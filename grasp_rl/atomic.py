@@ -12,7 +12,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from grasp_rl.graspset.errors import GraspSetError
+from grasp_rl.errors import GraspRLError, OutputError
 
 
 def _umask() -> int:
@@ -22,16 +22,21 @@ def _umask() -> int:
 
 
 @contextlib.contextmanager
-def atomic_write(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """Yield a temporary path in the folder of `path`; on success it replaces `path`."""
+def atomic_write(
+    path: str | os.PathLike[str], *, error: type[GraspRLError] = OutputError
+) -> Iterator[Path]:
+    """Yield a temporary path in the folder of `path`; on success it replaces `path`.
+
+    A missing or unwritable folder raises `error` (a user error) before anything is written.
+    """
     path = Path(path)
     folder = path.parent
     if not folder.is_dir():
-        raise GraspSetError(f"{path}: folder {folder} does not exist")
+        raise error(f"{path}: folder {folder} does not exist")
     try:
         fd, name = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
     except OSError as error:
-        raise GraspSetError(f"{path}: cannot write in {folder}: {error.strerror}") from error
+        raise error(f"{path}: cannot write in {folder}: {error.strerror}") from error
     os.close(fd)
     tmp = Path(name)
     try:
@@ -44,3 +49,9 @@ def atomic_write(path: str | os.PathLike[str]) -> Iterator[Path]:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write `data` to `path` atomically."""
+    with atomic_write(path) as tmp:
+        tmp.write_bytes(data)
