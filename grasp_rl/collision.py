@@ -8,10 +8,10 @@ How it is fast: every shape is built once (hand geoms as fcl primitives or conve
 convex parts as fcl convex hulls). The hand's geom poses relative to the palm frame depend only
 on the spread; they come from MuJoCo's forward kinematics of the hand model (flexion joints at
 0, i.e. straight) and are cached per spread value, so the hand is rigid per query. A query then
-moves the object into the palm frame (one transform), discards hand-geom / part pairs whose
-bounds are apart (numpy), and runs fcl's narrowphase on the rest. The table (the half-space
-z < 0 of the object frame) needs no fcl call: each geom's lowest point follows exactly from its
-support function.
+moves the object into the palm frame (one transform), lets fcl's broadphase (or a numpy bounds
+prefilter) discard hand-geom / part pairs that are apart, and runs fcl's narrowphase on the
+rest. The table (the half-space z < 0 of the object frame) needs no fcl call: each geom's lowest
+point follows exactly from its support function.
 
 Penetration depth between non-convex BVH meshes reads as 0 in fcl, and a BVH misses a geom that
 lies wholly inside it; convex parts have neither problem, which is why the object is taken as
@@ -54,11 +54,16 @@ class HandCollisionChecker:
         table: also check against the table, the half-space z < 0 of the object frame.
         margin: safety distance in metres: a pose collides when any hand geom comes closer than
             this to the object or the table (fcl distance queries instead of boolean ones).
-        method: ``"pairwise"`` (bounds prefilter + narrowphase per pair, the faster here) or
-            ``"broadphase"`` (fcl's dynamic AABB tree manager).
+        method: ``"broadphase"`` (fcl's dynamic AABB tree manager against the parts),
+            ``"pairwise"`` (a numpy bounds prefilter, then fcl per surviving pair), or
+            ``"auto"``: broadphase for boolean queries (margin 0), pairwise for distance
+            queries (margin > 0), the faster of the two in each case
+            (scripts/bench_collision.py).
         palm_body, palm_site, spread_joints: names in the hand model. Spread joints tied to
             another spread joint by a joint equality follow it through its polynomial; the
             others are set to the spread value.
+
+    Queries move shared fcl objects: use one checker per thread.
     """
 
     def __init__(
@@ -68,15 +73,17 @@ class HandCollisionChecker:
         *,
         table: bool = True,
         margin: float = 0.0,
-        method: Literal["pairwise", "broadphase"] = "pairwise",
+        method: Literal["auto", "pairwise", "broadphase"] = "auto",
         palm_body: str = hand.PALM_BODY,
         palm_site: str = hand.PALM_SITE,
         spread_joints: tuple[str, ...] = hand.SPREAD_JOINTS,
     ) -> None:
         if not np.isfinite(margin) or margin < 0.0:
             raise ValueError(f"margin must be finite and >= 0, got {margin}")
-        if method not in ("pairwise", "broadphase"):
-            raise ValueError(f"method must be 'pairwise' or 'broadphase', got {method!r}")
+        if method not in ("auto", "pairwise", "broadphase"):
+            raise ValueError(f"method must be auto, pairwise or broadphase, got {method!r}")
+        if method == "auto":
+            method = "pairwise" if margin > 0.0 else "broadphase"
         if not obj.convex_parts:
             raise ValueError(f"object {obj.name!r} has no convex parts")
         try:
@@ -173,7 +180,7 @@ class HandCollisionChecker:
         self._place_parts(pose, range(len(self._parts)))
         for flat in np.argsort(lower, axis=None):
             p, g = np.unravel_index(flat, lower.shape)
-            if lower[p, g] >= best:  # every remaining pair is at least this far
+            if lower[p, g] > 0.0 and lower[p, g] >= best:  # the rest are at least this far
                 break
             pair = fcl.distance(posture.objects[g], self._parts[p], self._distance_request)
             best = min(best, pair)
@@ -285,8 +292,15 @@ class HandCollisionChecker:
             posture.manager.distance(self._part_manager, data, fcl.defaultDistanceCallback)
             return data.result.min_distance < self.margin
         data = fcl.CollisionData(request=self._request)
-        posture.manager.collide(self._part_manager, data, fcl.defaultCollisionCallback)
-        return bool(data.result.is_collision)
+        posture.manager.collide(self._part_manager, data, _stop_at_first_hit)
+        return bool(data.done)
+
+
+def _stop_at_first_hit(o1: fcl.CollisionObject, o2: fcl.CollisionObject, data) -> bool:
+    # fcl's default callback collects contacts; a yes/no answer can stop at the first hit.
+    if not data.done and fcl.collide(o1, o2, data.request) > 0:
+        data.done = True
+    return data.done
 
 
 def _check_pose(pose: npt.ArrayLike) -> np.ndarray:

@@ -159,6 +159,12 @@ def test_far_inside_and_below_table(palm_model):
     assert checker.distance(below, 0.0) == pytest.approx(-0.015)
     no_table = HandCollisionChecker(palm_model, box_object(), table=False)
     assert not no_table.collides(below, 0.0)
+    # Upright plate (z in [-0.002, 0.018]) 2 mm into the table and 10 mm into the object's
+    # side (x in [0.04, 0.12]): the signed distance is the deeper penetration.
+    both = pose_matrix([0.08, 0.0, 0.018], [0.0, 0.0, 0.0])
+    assert checker.distance(both, 0.0) == pytest.approx(-0.01, abs=1e-6)
+    assert no_table.distance(both, 0.0) == pytest.approx(-0.01, abs=1e-6)
+    assert checker.contact_pairs(both, 0.0) == [("palm", "table"), ("palm", "part 0")]
 
 
 @pytest.mark.parametrize("tilt", [0.0, 0.5])
@@ -340,11 +346,26 @@ def test_agrees_with_mujoco_test_hand(make):
     checker = HandCollisionChecker(_test_hand(), obj)
     assert len(checker.hand_bodies) == 11  # the visual sphere is not a collision geom
     poses, spreads, got = assert_agrees_with_mujoco(checker, _test_hand_scene(obj), seed=1)
+    pairwise = HandCollisionChecker(_test_hand(), obj, method="pairwise")
     broad = HandCollisionChecker(_test_hand(), obj, method="broadphase")
     for spread in np.unique(spreads):
         at = spreads == spread
-        np.testing.assert_array_equal(checker.collides_many(poses[at], spread), got[at])
+        np.testing.assert_array_equal(pairwise.collides_many(poses[at], spread), got[at])
         np.testing.assert_array_equal(broad.collides_many(poses[at], spread), got[at])
+
+
+def test_margin_matches_distance():
+    """With a margin, `collides` is exactly `distance < margin`, for both methods."""
+    obj, margin = cylinder_object(), 0.01
+    plain = HandCollisionChecker(_test_hand(), obj)
+    poses, spreads = random_poses(300, seed=3)
+    distance = np.array([plain.distance(p, s) for p, s in zip(poses, spreads, strict=True)])
+    clear = np.abs(distance - margin) >= 1e-6
+    assert ((distance > 0) & (distance < margin)).sum() > 10  # poses the margin turns into hits
+    for method in ("pairwise", "broadphase"):
+        checker = HandCollisionChecker(_test_hand(), obj, margin=margin, method=method)
+        got = np.array([checker.collides(p, s) for p, s in zip(poses, spreads, strict=True)])
+        np.testing.assert_array_equal(got[clear], distance[clear] < margin)
 
 
 @pytest.mark.parametrize("make", [cylinder_object, box_object], ids=["cylinder", "box"])
