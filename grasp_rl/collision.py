@@ -29,19 +29,32 @@ import numpy as np
 import numpy.typing as npt
 
 from grasp_rl import hand
-from grasp_rl.collision_shapes import HandGeoms, PlacedGeoms, convex_shape, subtree_bodies
+from grasp_rl.collision_kinematics import ClosingPath, HandKinematics, sampling_bound
+from grasp_rl.collision_shapes import HandGeoms, ObjectParts, PlacedGeoms
 from grasp_rl.objects.model import GraspObject
 
 _CACHE_LIMIT = 4096  # postures kept per checker; a posture is ~G fcl objects
+SWEEP_MARGIN = 0.005
+"""Default safety distance (m) of `closing_sweep_hits`, for servo lag and a yielding palm."""
 
 
 @dataclass(frozen=True, eq=False)
 class _Posture:
-    """The open hand at one spread, rigid in the palm frame."""
+    """The hand in one joint configuration, rigid in the palm frame."""
 
     geoms: PlacedGeoms  # geom frames, bounds and support data in the palm frame
     objects: tuple[fcl.CollisionObject, ...]  # (G,) placed at `geoms.transforms`
     manager: fcl.DynamicAABBTreeCollisionManager
+
+
+@dataclass(frozen=True, eq=False)
+class _Sweep:
+    """Samples of the closing hand at one spread, and bounds on their union."""
+
+    postures: tuple[_Posture, ...]
+    bound: float  # every swept point is this close to a sample (m)
+    lo: np.ndarray  # (G, 3) bounds of each geom over all samples, palm frame
+    hi: np.ndarray  # (G, 3)
 
 
 class HandCollisionChecker:
@@ -62,6 +75,7 @@ class HandCollisionChecker:
         palm_body, palm_site, spread_joints: names in the hand model. Spread joints tied to
             another spread joint by a joint equality follow it through its polynomial; the
             others are set to the spread value.
+        closing: how the fingers close, for `closing_sweep_hits`.
 
     Queries move shared fcl objects: use one checker per thread.
     """
@@ -77,6 +91,7 @@ class HandCollisionChecker:
         palm_body: str = hand.PALM_BODY,
         palm_site: str = hand.PALM_SITE,
         spread_joints: tuple[str, ...] = hand.SPREAD_JOINTS,
+        closing: ClosingPath | None = None,
     ) -> None:
         if not np.isfinite(margin) or margin < 0.0:
             raise ValueError(f"margin must be finite and >= 0, got {margin}")
@@ -88,45 +103,26 @@ class HandCollisionChecker:
             raise ValueError(f"object {obj.name!r} has no convex parts")
         try:
             palm = model.body(palm_body).id
-            self._site = model.site(palm_site).id
-            spread_ids = [model.joint(name).id for name in spread_joints]
-        except KeyError as err:
-            raise ValueError(f"hand model lacks a required element: {err}") from None
+        except KeyError:
+            raise ValueError(f"hand model lacks the body {palm_body!r}") from None
         self.table, self.margin, self.method = table, float(margin), method
-        self._model, self._data = model, mujoco.MjData(model)
+        self._model = model
         self._geoms = HandGeoms.from_model(model, palm)
+        self._kinematics = HandKinematics(
+            model,
+            self._geoms.geom_ids,
+            palm_body=palm_body,
+            palm_site=palm_site,
+            spread_joints=spread_joints,
+        )
+        self._closing = closing if closing is not None else ClosingPath()
+        self._closing_samples: list[dict[str, float]] | None = None
 
-        # Open hand: every hinge/slide joint of the hand at 0 (straight), spread set per query.
-        inside = subtree_bodies(model, palm)
-        hand_joints = [
-            j
-            for j in range(model.njnt)
-            if inside[model.jnt_bodyid[j]]
-            and model.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
-        ]
-        self._open_qpos = model.qpos0.copy()
-        self._open_qpos[model.jnt_qposadr[hand_joints]] = 0.0
-        self._spread_ids = spread_ids
-        limited = model.jnt_limited[spread_ids[0]]
-        self._spread_range = model.jnt_range[spread_ids[0]].copy() if limited else None
-        self._followers = {}  # joint id -> (leader joint id, polycoef (5,))
-        for e in range(model.neq):
-            a, b = model.eq_obj1id[e], model.eq_obj2id[e]
-            if model.eq_type[e] == mujoco.mjtEq.mjEQ_JOINT and a in spread_ids and b in spread_ids:
-                self._followers[a] = (b, model.eq_data[e, :5].copy())
-
-        parts = [convex_shape(part.vertices) for part in obj.convex_parts]
-        self._parts = [fcl.CollisionObject(shape, fcl.Transform()) for shape, _ in parts]
-        lo = np.array([v.min(axis=0) for _, v in parts])  # (P, 3)
-        hi = np.array([v.max(axis=0) for _, v in parts])
-        self._part_centres = 0.5 * (lo + hi)  # (P, 3) object-frame bounding boxes
-        self._part_halves = 0.5 * (hi - lo)  # (P, 3)
-        self._part_manager = fcl.DynamicAABBTreeCollisionManager()
-        self._part_manager.registerObjects(self._parts)
-        self._part_manager.setup()
+        self._parts = ObjectParts(obj.convex_parts)
         self._request = fcl.CollisionRequest()
         self._distance_request = fcl.DistanceRequest(enable_signed_distance=True)
         self._postures: dict[float, _Posture] = {}
+        self._sweeps: dict[float, _Sweep] = {}
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel, obj: GraspObject, **kwargs) -> HandCollisionChecker:
@@ -176,13 +172,13 @@ class HandCollisionChecker:
         best = np.inf
         if self.table if table is None else table:
             best = float(posture.geoms.lowest(pose[None, 2, :3])[0] + pose[2, 3])
-        lower = self._pair_gaps(pose, posture)  # (P, G) lower bounds of the pair distances
-        self._place_parts(pose, range(len(self._parts)))
+        lower = self._parts.box_gaps(pose, posture.geoms.lo, posture.geoms.hi)  # (P, G)
+        self._parts.place(pose)
         for flat in np.argsort(lower, axis=None):
             p, g = np.unravel_index(flat, lower.shape)
             if lower[p, g] > 0.0 and lower[p, g] >= best:  # the rest are at least this far
                 break
-            pair = fcl.distance(posture.objects[g], self._parts[p], self._distance_request)
+            pair = fcl.distance(posture.objects[g], self._parts.objects[p], self._distance_request)
             best = min(best, pair)
         return float(best)
 
@@ -194,12 +190,37 @@ class HandCollisionChecker:
         if self.table:
             lowest = posture.geoms.heights(pose[None, 2, :3])[0] + pose[2, 3]
             pairs += [(self.hand_bodies[g], "table") for g in np.flatnonzero(lowest < self.margin)]
-        self._place_parts(pose, range(len(self._parts)))
-        for p, part in enumerate(self._parts):
+        self._parts.place(pose)
+        for p, part in enumerate(self._parts.objects):
             for g, geom in enumerate(posture.objects):
                 if self._pair_hits(geom, part):
                     pairs.append((self.hand_bodies[g], f"part {p}"))
         return list(dict.fromkeys(pairs))
+
+    def closing_sweep_hits(
+        self, pose: npt.ArrayLike, spread: float, *, margin: float = SWEEP_MARGIN
+    ) -> bool:
+        """True unless the whole volume the fingers sweep while closing freely (`closing`,
+        palm fixed at `pose`, spread held) stays farther than `margin` from the object.
+
+        False means closing cannot touch the object: a physics run could only report a miss.
+        Conservative: the closing path is sampled and the margin widened by the largest gap
+        between samples, so no swept point is missed. The table is ignored.
+        """
+        pose = _check_pose(pose)
+        sweep = self._sweep(spread)
+        reach = margin + sweep.bound
+        near = self._parts.box_gaps(pose, sweep.lo, sweep.hi) <= reach  # (P, G) any sample close
+        candidates = np.flatnonzero(near.any(axis=1))
+        if not len(candidates):
+            return False
+        self._parts.place(pose, candidates)
+        for posture in sweep.postures:
+            close = near & (self._parts.box_gaps(pose, posture.geoms.lo, posture.geoms.hi) <= reach)
+            for p, g in zip(*np.nonzero(close), strict=True):
+                if fcl.distance(posture.objects[g], self._parts.objects[p]) < reach:
+                    return True
+        return False
 
     # -- internals ---------------------------------------------------------------------------
 
@@ -209,35 +230,29 @@ class HandCollisionChecker:
         if posture is None:
             if len(self._postures) >= _CACHE_LIMIT:
                 self._postures.clear()
-            posture = self._postures[key] = self._compute_posture(key)
+            posture = self._postures[key] = self._build_posture(key)
         return posture
 
-    def _compute_posture(self, spread: float) -> _Posture:
-        if not np.isfinite(spread):
-            raise ValueError(f"spread must be finite, got {spread}")
-        if self._spread_range is not None:
-            lo, hi = self._spread_range
-            if not lo - 1e-6 <= spread <= hi + 1e-6:
-                raise ValueError(f"spread {spread} outside the joint range [{lo}, {hi}]")
-            spread = float(np.clip(spread, lo, hi))  # the cache key is rounded
-        model, data = self._model, self._data
-        qpos = self._open_qpos.copy()
-        adr = model.jnt_qposadr
-        for j in self._spread_ids:
-            qpos[adr[j]] = spread
-        for j, (leader, coef) in self._followers.items():  # MuJoCo: y - y0 = poly(x - x0)
-            x = qpos[adr[leader]] - model.qpos0[adr[leader]]
-            qpos[adr[j]] = model.qpos0[adr[j]] + np.polyval(coef[::-1], x)
-        data.qpos[:] = qpos
-        mujoco.mj_kinematics(model, data)
-        site = np.eye(4)
-        site[:3, :3] = data.site_xmat[self._site].reshape(3, 3)
-        site[:3, 3] = data.site_xpos[self._site]
-        ids = self._geoms.geom_ids
-        world = np.tile(np.eye(4), (len(ids), 1, 1))
-        world[:, :3, :3] = data.geom_xmat[ids].reshape(-1, 3, 3)
-        world[:, :3, 3] = data.geom_xpos[ids]
-        transforms = np.linalg.solve(site, world)  # (G, 4, 4) site^-1 @ geom
+    def _sweep(self, spread: float) -> _Sweep:
+        key = round(float(spread), 9)
+        sweep = self._sweeps.get(key)
+        if sweep is None:
+            if self._closing_samples is None:
+                self._closing_samples = self._closing.samples(self._model)
+            postures = tuple(self._build_posture(key, s) for s in self._closing_samples)
+            transforms = [p.geoms.transforms for p in postures]
+            if len(self._sweeps) >= _CACHE_LIMIT // len(postures):
+                self._sweeps.clear()
+            sweep = self._sweeps[key] = _Sweep(
+                postures=postures,
+                bound=sampling_bound(transforms, self._geoms.radii),
+                lo=np.min([p.geoms.lo for p in postures], axis=0),
+                hi=np.max([p.geoms.hi for p in postures], axis=0),
+            )
+        return sweep
+
+    def _build_posture(self, spread: float, joints: dict[str, float] | None = None) -> _Posture:
+        transforms = self._kinematics.geom_transforms(spread, joints)  # (G, 4, 4)
         objects = tuple(
             fcl.CollisionObject(shape, fcl.Transform(t[:3, :3], t[:3, 3]))
             for shape, t in zip(self._geoms.shapes, transforms, strict=True)
@@ -247,23 +262,6 @@ class HandCollisionChecker:
         manager.setup()
         return _Posture(self._geoms.place(transforms), objects, manager)
 
-    def _pair_gaps(self, pose: np.ndarray, posture: _Posture) -> np.ndarray:
-        """(P, G) gap between each part's bounding box, seen as an axis-aligned box in the palm
-        frame, and each geom's bounds: a lower bound on the pair's distance."""
-        rot = pose[:3, :3]
-        centres = ((self._part_centres - pose[:3, 3]) @ rot)[:, None, :]  # (P, 1, 3)
-        halves = (self._part_halves @ np.abs(rot))[:, None, :]  # (P, 1, 3)
-        gap = np.maximum(posture.geoms.lo - centres, centres - posture.geoms.hi) - halves
-        gap = np.maximum(gap, 0.0)  # (P, G, 3)
-        return np.sqrt((gap * gap).sum(axis=-1))
-
-    def _place_parts(self, pose: np.ndarray, which) -> None:
-        """Put the given parts at the object's pose in the palm frame, pose^-1."""
-        rot_t = pose[:3, :3].T
-        transform = fcl.Transform(rot_t, -rot_t @ pose[:3, 3])
-        for p in which:
-            self._parts[p].setTransform(transform)
-
     def _pair_hits(self, geom: fcl.CollisionObject, part: fcl.CollisionObject) -> bool:
         if self.margin > 0.0:  # unsigned request: -1 when penetrating, which is < margin too
             return fcl.distance(geom, part) < self.margin
@@ -272,27 +270,29 @@ class HandCollisionChecker:
     def _hits_object(self, pose: np.ndarray, posture: _Posture) -> bool:
         if self.method == "broadphase":
             return self._hits_object_broadphase(pose, posture)
-        near = self._pair_gaps(pose, posture) <= self.margin  # (P, G)
+        near = (
+            self._parts.box_gaps(pose, posture.geoms.lo, posture.geoms.hi) <= self.margin
+        )  # (P, G)
         candidates = np.flatnonzero(near.any(axis=1))
         if not len(candidates):
             return False
-        self._place_parts(pose, candidates)
+        self._parts.place(pose, candidates)
         for p in candidates:
-            part = self._parts[p]
+            part = self._parts.objects[p]
             for g in np.flatnonzero(near[p]):
                 if self._pair_hits(posture.objects[g], part):
                     return True
         return False
 
     def _hits_object_broadphase(self, pose: np.ndarray, posture: _Posture) -> bool:
-        self._place_parts(pose, range(len(self._parts)))
-        self._part_manager.update()
+        self._parts.place(pose)
+        self._parts.manager.update()
         if self.margin > 0.0:
             data = fcl.DistanceData()
-            posture.manager.distance(self._part_manager, data, fcl.defaultDistanceCallback)
+            posture.manager.distance(self._parts.manager, data, fcl.defaultDistanceCallback)
             return data.result.min_distance < self.margin
         data = fcl.CollisionData(request=self._request)
-        posture.manager.collide(self._part_manager, data, _stop_at_first_hit)
+        posture.manager.collide(self._parts.manager, data, _stop_at_first_hit)
         return bool(data.done)
 
 

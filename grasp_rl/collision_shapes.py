@@ -3,13 +3,15 @@
 `HandGeoms` reads the collision geoms of a body subtree of a compiled `mujoco.MjModel` (geoms
 with ``contype | conaffinity != 0``) once: one fcl shape per geom (box, sphere, capsule,
 cylinder, ellipsoid as fcl primitives; a mesh as the fcl convex hull of its vertices, which is
-what MuJoCo collides). `PlacedGeoms` freezes them in one frame and evaluates their support
-functions, which give exact axis-aligned bounds and the exact clearance above a plane (the
-table) for many poses at once, without any fcl call.
+what MuJoCo collides); `ObjectParts` does the same for an object's convex parts.
+`PlacedGeoms` freezes the hand geoms in one frame and evaluates their support functions, which
+give exact axis-aligned bounds and the exact clearance above a plane (the table) for many poses
+at once, without any fcl call.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import fcl
@@ -32,6 +34,43 @@ def convex_shape(vertices: np.ndarray) -> tuple[fcl.Convex, np.ndarray]:
     faces = np.hstack([np.full((len(hull.faces), 1), 3), hull.faces]).ravel()
     verts = np.ascontiguousarray(hull.vertices, dtype=float)
     return fcl.Convex(verts, len(hull.faces), faces), verts
+
+
+class ObjectParts:
+    """An object's convex parts as fcl convex hulls (built once), moved together into the
+    frame of the hand for each query."""
+
+    def __init__(self, parts: Sequence[trimesh.Trimesh]) -> None:
+        hulls = [convex_shape(part.vertices) for part in parts]
+        self.objects = [fcl.CollisionObject(shape, fcl.Transform()) for shape, _ in hulls]
+        lo = np.array([v.min(axis=0) for _, v in hulls])  # (P, 3)
+        hi = np.array([v.max(axis=0) for _, v in hulls])
+        self.centres = 0.5 * (lo + hi)  # (P, 3) object-frame bounding boxes
+        self.halves = 0.5 * (hi - lo)  # (P, 3)
+        self.manager = fcl.DynamicAABBTreeCollisionManager()
+        self.manager.registerObjects(self.objects)
+        self.manager.setup()
+
+    def __len__(self) -> int:
+        return len(self.objects)
+
+    def place(self, pose: np.ndarray, which: Iterable[int] | None = None) -> None:
+        """Put the parts (`which`, default all) where the object is seen from a hand frame at
+        `pose` (4, 4) in the object frame, i.e. at pose^-1."""
+        rot_t = pose[:3, :3].T
+        transform = fcl.Transform(rot_t, -rot_t @ pose[:3, 3])
+        for p in range(len(self.objects)) if which is None else which:
+            self.objects[p].setTransform(transform)
+
+    def box_gaps(self, pose: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """(P, G) gap between each part's bounding box, seen as an axis-aligned box in the
+        hand frame at `pose`, and boxes `lo`, `hi` (G, 3) in that frame: a lower bound on the
+        distance between anything inside them."""
+        rot = pose[:3, :3]
+        centres = ((self.centres - pose[:3, 3]) @ rot)[:, None, :]  # (P, 1, 3)
+        halves = (self.halves @ np.abs(rot))[:, None, :]  # (P, 1, 3)
+        gap = np.maximum(np.maximum(lo - centres, centres - hi) - halves, 0.0)  # (P, G, 3)
+        return np.sqrt((gap * gap).sum(axis=-1))
 
 
 def subtree_bodies(model: mujoco.MjModel, root: int) -> np.ndarray:
@@ -105,6 +144,20 @@ class HandGeoms:
 
     def __len__(self) -> int:
         return len(self.geom_ids)
+
+    @property
+    def radii(self) -> np.ndarray:
+        """(G,) radius of a ball about each geom's origin that holds the geom."""
+        r, h = self.sizes[:, 0], self.sizes[:, 1]
+        t = self.types
+        out = np.select(
+            [t == _BOX, t == _SPHERE, t == _CAPSULE, t == _CYLINDER],
+            [np.linalg.norm(self.sizes, axis=1), r, r + h, np.hypot(r, h)],
+            default=self.sizes.max(axis=1),  # ellipsoid
+        )
+        for i, verts in self.mesh_vertices.items():
+            out[i] = np.linalg.norm(verts, axis=1).max()
+        return out
 
     def place(self, transforms: np.ndarray) -> PlacedGeoms:
         """The geoms rigidly placed at `transforms` (G, 4, 4) in some frame (the palm's)."""

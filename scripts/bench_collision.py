@@ -1,7 +1,8 @@
 """Queries per second of the open-hand collision check (`grasp_rl.collision`) on the project's
 hand, against a cylinder, a sphere of ~2k triangles and the mug (CoACD parts), for both query
 methods (pairwise with a bounds prefilter, fcl's broadphase manager) and with a safety margin.
-MuJoCo's own collision pass over the compiled scene is timed too, for reference.
+MuJoCo's own collision pass over the compiled scene is timed too, for reference, and the
+closing-sweep prescreen (`closing_sweep_hits`, 42 finger configurations per query).
 
 Pose sets: "around" = random poses (uniform rotation, palm within 15 cm of the axis, 0-25 cm
 up), a mix of free, object and table hits; "near" = the free ones among those within 2 cm of
@@ -123,6 +124,9 @@ def main() -> None:
                     )
         mj = mujoco_rate(obj, around, around_s, args.repeat)
         print(f"| {label} | MuJoCo mj_collision | 0 mm | around | {mj:,.0f} | - | - |")
+        for name, (poses, spreads) in sets.items():
+            sweep = rate(probe.closing_sweep_hits, poses, spreads, args.repeat)
+            print(f"| {label} | closing_sweep_hits | 5 mm | {name} | {sweep:,.0f} | - | - |")
 
 
 if __name__ == "__main__":

@@ -212,6 +212,8 @@ def test_bad_input(palm_model):
         checker.collides(np.eye(4), 4.0)
     with pytest.raises(ValueError, match="margin"):
         HandCollisionChecker(palm_model, box_object(), margin=-0.001)
+    with pytest.raises(ValueError, match="closing joint"):
+        checker.closing_sweep_hits(np.eye(4), 0.0)  # the plate has no fingers to close
     no_site = mujoco.MjModel.from_xml_string(PALM_ONLY_XML.replace('<site name="palm_site"/>', ""))
     with pytest.raises(ValueError, match="palm_site"):
         HandCollisionChecker(no_site, box_object())
@@ -281,11 +283,12 @@ def random_poses(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def mujoco_collides(
-    model: mujoco.MjModel, poses: np.ndarray, spreads: np.ndarray
+    model: mujoco.MjModel, poses: np.ndarray, spreads: np.ndarray, flexion: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
     """(n,) each: whether MuJoCo finds a penetrating hand-object, and a hand-table, contact with
-    the open hand's palm site at each pose (flexion joints 0, both spread joints at the spread).
-    The object's geoms are those of the body `object`; every other non-hand geom is table."""
+    the hand's palm site at each pose, both spread joints at the spread, and every proximal
+    joint at `flexion`, every distal one at a third of it (0: the open hand). The object's
+    geoms are those of the body `object`; every other non-hand geom is table."""
     data = mujoco.MjData(model)
     palm = model.body("palm").id
     inside = np.zeros(model.nbody, dtype=bool)
@@ -300,21 +303,24 @@ def mujoco_collides(
     free = model.jnt_qposadr[model.body_jntadr[palm]]
     fingers = [model.jnt_qposadr[j] for j in range(model.njnt) if inside[model.jnt_bodyid[j]]]
     spread_adr = [model.joint(name).qposadr[0] for name in hand.SPREAD_JOINTS]
+    proximal_adr = [model.joint(name).qposadr[0] for name in hand.PROXIMAL_JOINTS]
+    distal_adr = [model.joint(name).qposadr[0] for name in hand.DISTAL_JOINTS]
     hits = np.zeros((2, len(poses)), dtype=bool)  # object, table
-    for k, (pose, spread) in enumerate(zip(poses, spreads, strict=True)):
+    bodies = poses @ np.linalg.inv(site_in_body)  # (n, 4, 4) palm body frames
+    quats = Rotation.from_matrix(bodies[:, :3, :3]).as_quat(scalar_first=True)  # (n, 4)
+    for k, spread in enumerate(spreads):
         data.qpos[:] = model.qpos0
         data.qpos[fingers[1:]] = 0.0  # fingers[0] is the palm's free joint
         data.qpos[spread_adr] = spread
-        body = pose @ np.linalg.inv(site_in_body)
-        data.qpos[free : free + 3] = body[:3, 3]
-        data.qpos[free + 3 : free + 7] = Rotation.from_matrix(body[:3, :3]).as_quat(
-            scalar_first=True
-        )
+        data.qpos[proximal_adr] = flexion
+        data.qpos[distal_adr] = min(flexion / 3.0, 0.84)
+        data.qpos[free : free + 3] = bodies[k, :3, 3]
+        data.qpos[free + 3 : free + 7] = quats[k]
         mujoco.mj_kinematics(model, data)
         mujoco.mj_collision(model, data)
-        for contact in data.contact[: data.ncon]:
-            g1, g2 = contact.geom
-            if hand_geom[g1] != hand_geom[g2] and contact.dist < 0.0:
+        for i in range(data.ncon):
+            g1, g2 = data.contact.geom[i]
+            if hand_geom[g1] != hand_geom[g2] and data.contact.dist[i] < 0.0:
                 hits[0 if object_geom[g1] or object_geom[g2] else 1, k] = True
     return hits[0], hits[1]
 
@@ -381,3 +387,53 @@ def test_agrees_with_mujoco_project_hand(make):
             in_scene.geom_transforms(spread), checker.geom_transforms(spread), atol=1e-12
         )
     assert_agrees_with_mujoco(checker, model, seed=2)
+
+
+# -- closing sweep ----------------------------------------------------------------------------
+
+
+def approach_poses(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 4, 4) palm poses 10-25 cm from the point (0, 0, 6 cm), the palm roughly facing it
+    (within ~30 degrees), random roll about the approach; and (n,) spreads."""
+    rng = np.random.default_rng(seed)
+    target = np.array([0.0, 0.0, 0.06])
+    poses = np.tile(np.eye(4), (n, 1, 1))
+    for k in range(n):
+        out = rng.normal(size=3)
+        out[2] = abs(out[2])
+        out /= np.linalg.norm(out)
+        approach = -out + 0.3 * rng.normal(size=3)
+        z = approach / np.linalg.norm(approach)
+        x = np.cross(z, rng.normal(size=3))
+        x /= np.linalg.norm(x)
+        poses[k, :3, :3] = np.column_stack([x, np.cross(z, x), z])
+        poses[k, :3, 3] = target + rng.uniform(0.1, 0.25) * out
+    return poses, rng.choice([0.0, 0.7, np.pi / 2, np.pi], size=n)
+
+
+@pytest.mark.parametrize("source", ["test_hand", "project_hand"])
+def test_closing_sweep_is_conservative(source):
+    """Wherever MuJoCo finds a finger in the object at any of 123 configurations along the
+    closing path, the sweep check says hit, even with no safety margin; and it says miss for
+    many poses where the open hand is free."""
+    obj = cylinder_object()
+    if source == "test_hand":
+        checker = HandCollisionChecker(_test_hand(), obj, table=False)
+        model = _test_hand_scene(obj)
+    else:
+        checker = HandCollisionChecker.for_object(obj, table=False)
+        model = scene.build_model(obj)
+    poses, spreads = approach_poses(400, seed=4)
+    free = np.array([not checker.collides(p, s) for p, s in zip(poses, spreads, strict=True)])
+    poses, spreads = poses[free], spreads[free]
+    touched = np.zeros(len(poses), dtype=bool)
+    for flexion in np.linspace(0.0, 2.44, 123):
+        touched |= mujoco_collides(model, poses, spreads, flexion)[0]
+    pairs = list(zip(poses, spreads, strict=True))
+    sweep = np.array([checker.closing_sweep_hits(p, s, margin=0.0) for p, s in pairs])
+    assert len(poses) > 150 and touched.sum() >= 10
+    assert np.all(sweep[touched])
+    assert (~sweep).mean() > 0.5
+    # A safety margin only adds hits.
+    wide = np.array([checker.closing_sweep_hits(p, s, margin=0.02) for p, s in pairs])
+    assert np.all(wide[sweep]) and wide.sum() > sweep.sum()
