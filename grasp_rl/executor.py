@@ -14,8 +14,10 @@ reaches its limit. A finger whose distal link is stopped first stalls as a whole
 finger has stopped, the hand settles and the contacts are read.
 
 Lift test: with gravity on, the mocap body rises `lift_height` along world z on a smooth
-profile; the grasp holds if the object moved less than `lift_tolerance` relative to the palm
-and left the table.
+(cubic) profile and holds. The grasp holds if the object left the table, rose at least half
+the lift, is still touched by two parts of the hand, moved less than `lift_tolerance` relative
+to the palm, and no longer slips (less than `creep_tolerance` over the second half of the
+hold).
 """
 
 from __future__ import annotations
@@ -51,15 +53,22 @@ class ExecutorSettings:
     """Steps after every finger stopped, before contacts are read."""
     penetration_tolerance: float = 0.001
     """An initial hand-object or hand-table penetration deeper than this (m) is a collision."""
+    noslip_iterations: int | None = None
+    """Override the MJCF's noslip iterations (2); 0 is ~1.2-1.4x faster and lifts nearly as
+    well (see assets/barrett_hand/README.md)."""
     lift_height: float = 0.10
     lift_steps: int = 200
     """Steps of the lift motion (0.4 s at 2 ms)."""
     lift_chunk_steps: int = 2
     """Steps between two mocap updates while lifting (smaller is smoother)."""
-    hold_steps: int = 100
+    hold_steps: int = 80
     """Steps held at the top before the lift is judged."""
-    lift_tolerance: float = 0.02
-    """Largest object displacement relative to the palm (m) for a successful lift."""
+    lift_tolerance: float = 0.03
+    """Largest object displacement relative to the palm (m) over the lift and hold. An object
+    may re-seat in the hand by a centimetre or two when the table stops carrying it."""
+    creep_tolerance: float = 0.002
+    """Largest object displacement relative to the palm (m) over the second half of the hold:
+    a grasp still slipping there fails."""
 
     def __post_init__(self) -> None:
         for name in ("max_close_steps", "lift_steps", "lift_chunk_steps"):
@@ -68,8 +77,12 @@ class ExecutorSettings:
         for name in ("settle_steps", "hold_steps"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0")
-        if self.lift_tolerance <= 0 or self.penetration_tolerance < 0:
-            raise ValueError("lift_tolerance must be positive, penetration_tolerance >= 0")
+        if self.lift_tolerance <= 0 or self.creep_tolerance <= 0:
+            raise ValueError("lift_tolerance and creep_tolerance must be positive")
+        if self.penetration_tolerance < 0:
+            raise ValueError("penetration_tolerance must be >= 0")
+        if self.noslip_iterations is not None and self.noslip_iterations < 0:
+            raise ValueError("noslip_iterations must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -135,27 +148,27 @@ class GraspExecutor:
         self.settings = settings if settings is not None else ExecutorSettings()
         self.collision_checker = collision_checker
         self.model = build_model(obj)
+        if self.settings.noslip_iterations is not None:
+            self.model.opt.noslip_iterations = self.settings.noslip_iterations
         self.data = mujoco.MjData(self.model)
         self.index = SceneIndex.from_model(self.model)
         self._world_geoms = self.index.object_geoms | {self.index.table_geom}
         self.torqueswitch = hand.TorqueSwitch(self.model, self.settings.closing)
         self._spread_act = self.index.actuators[hand.SPREAD_ACTUATOR]
 
+    def penetration(self, pose: npt.ArrayLike, spread: float) -> float:
+        """Deepest penetration (m) of the open hand at `pose` into the object or the table,
+        from MuJoCo's own collision pass (no physics step); 0 when clear."""
+        return self._place_and_measure(self._checked(pose, spread), spread)
+
     def execute(self, pose: npt.ArrayLike, spread: float, *, lift: bool = False) -> GraspOutcome:
         """Run one grasp from `pose` ((4, 4) palm in object frame) with `spread` (radians)."""
-        pose = np.asarray(pose, dtype=float)
-        if not is_rigid(pose):
-            raise ValueError("pose must be a (4, 4) rigid transform")
-        lo, hi = hand.SPREAD_RANGE
-        if not lo <= spread <= hi:
-            raise ValueError(f"spread {spread} rad is outside [{lo}, {hi:.4f}]")
+        pose = self._checked(pose, spread)
         if self.collision_checker is not None and self.collision_checker(pose, float(spread)):
             return GraspOutcome(collision=True, joint_positions=self._open_joints(spread))
 
         m, d, s = self.model, self.data, self.settings
-        self._place(pose, spread)
-        depth = max_penetration(d, self.index.hand_geoms, self._world_geoms)
-        if depth > s.penetration_tolerance:
+        if self._place_and_measure(pose, spread) > s.penetration_tolerance:
             return GraspOutcome(collision=True, joint_positions=self._open_joints(spread))
 
         self.torqueswitch.reset(d)
@@ -180,6 +193,20 @@ class GraspExecutor:
         )
 
     # -- phases -----------------------------------------------------------------------------
+
+    @staticmethod
+    def _checked(pose: npt.ArrayLike, spread: float) -> np.ndarray:
+        pose = np.asarray(pose, dtype=float)
+        if not is_rigid(pose):
+            raise ValueError("pose must be a (4, 4) rigid transform")
+        lo, hi = hand.SPREAD_RANGE
+        if not lo <= spread <= hi:
+            raise ValueError(f"spread {spread} rad is outside [{lo}, {hi:.4f}]")
+        return pose
+
+    def _place_and_measure(self, pose: np.ndarray, spread: float) -> float:
+        self._place(pose, spread)
+        return max_penetration(self.data, self.index.hand_geoms, self._world_geoms)
 
     def _place(self, pose: np.ndarray, spread: float) -> None:
         m, d, idx = self.model, self.data, self.index
@@ -207,12 +234,25 @@ class GraspExecutor:
             t = k / n_chunks
             d.mocap_pos[idx.mocap_id] = start + [0.0, 0.0, s.lift_height * (3 * t**2 - 2 * t**3)]
             mujoco.mj_step(m, d, nstep=s.lift_chunk_steps)
-        if s.hold_steps:
-            mujoco.mj_step(m, d, nstep=s.hold_steps)
-        displacement = float(np.linalg.norm(self._object_in_palm() - rel0))
+        half = s.hold_steps // 2
+        if half:
+            mujoco.mj_step(m, d, nstep=half)
+        rel_mid = self._object_in_palm()
+        if s.hold_steps - half:
+            mujoco.mj_step(m, d, nstep=s.hold_steps - half)
+        rel_end = self._object_in_palm()
+        displacement = float(np.linalg.norm(rel_end - rel0))
+        creep = float(np.linalg.norm(rel_end - rel_mid))
         risen = float(d.xpos[idx.object_body, 2]) - obj_z0
         on_table = any(self._touches(i, idx.table_geom) for i in range(d.ncon))
-        ok = displacement < s.lift_tolerance and risen > 0.5 * s.lift_height and not on_table
+        held = hand_object_contacts(m, d, idx.hand_geoms, idx.object_geoms, idx.object_body)
+        ok = (
+            displacement < s.lift_tolerance
+            and creep < s.creep_tolerance
+            and risen > 0.5 * s.lift_height
+            and not on_table
+            and len({c.finger for c in held}) >= 2
+        )
         return ok, displacement, n_chunks * s.lift_chunk_steps + s.hold_steps
 
     # -- helpers ----------------------------------------------------------------------------

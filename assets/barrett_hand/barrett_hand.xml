@@ -25,7 +25,6 @@
   <default>
     <default class="barrett">
       <joint type="hinge" damping="0.02" armature="0.002" solreflimit="0.004 1"/>
-      <position kp="10" kv="0.05"/>
       <default class="visual">
         <geom type="box" contype="0" conaffinity="0" group="2" density="0" mass="0"/>
       </default>
@@ -36,15 +35,15 @@
       </default>
       <default class="spread">
         <joint range="0 3.14159265" damping="0.05"/>
-        <position kp="20" kv="0.2" ctrlrange="0 3.14159265" forcerange="-3 3"/>
+        <position kp="20" kv="0.4" ctrlrange="0 3.14159265" forcerange="-3 3"/>
       </default>
       <default class="proximal">
         <joint range="0 2.44"/>
-        <position kp="10" kv="0.05" ctrlrange="0 2.44" forcerange="-1.5 1.5"/>
+        <position kp="10" kv="0.3" ctrlrange="0 2.44" forcerange="-1.5 1.5"/>
       </default>
       <default class="distal">
         <joint range="0 0.84"/>
-        <position kp="5" kv="0.02" ctrlrange="0 0.84" forcerange="-0.5 0.5"/>
+        <position kp="5" kv="0.15" ctrlrange="0 0.84" forcerange="-0.5 0.5"/>
       </default>
     </default>
   </default>
@@ -92,7 +91,7 @@
           <geom class="visual" type="cylinder" size="0.011 0.013" quat="0.7071068 0 0.7071068 0"
                 material="dark"/>
           <!-- The distal link is bent 40 degrees inward at joint angle 0 (GraspIt! model). -->
-          <body name="f1_distal" pos="0 0 0.070" quat="0.9396926 0.3420201 0 0">
+          <body name="f1_distal" pos="0 0 0.070" quat="0.9396926207859084 0.3420201433256687 0 0">
             <joint name="f1_distal" class="distal" axis="1 0 0"/>
             <geom name="f1_distal" class="collision" size="0.011 0.009 0.0275" pos="0 0 0.0275"
                   mass="0.06"/>
@@ -117,7 +116,7 @@
           <geom class="visual" size="0.0125 0.010 0.040" pos="0 0 0.032" material="link"/>
           <geom class="visual" type="cylinder" size="0.011 0.013" quat="0.7071068 0 0.7071068 0"
                 material="dark"/>
-          <body name="f2_distal" pos="0 0 0.070" quat="0.9396926 0.3420201 0 0">
+          <body name="f2_distal" pos="0 0 0.070" quat="0.9396926207859084 0.3420201433256687 0 0">
             <joint name="f2_distal" class="distal" axis="1 0 0"/>
             <geom name="f2_distal" class="collision" size="0.011 0.009 0.0275" pos="0 0 0.0275"
                   mass="0.06"/>
@@ -136,7 +135,7 @@
         <geom class="visual" size="0.0125 0.010 0.040" pos="0 0 0.032" material="link"/>
         <geom class="visual" type="cylinder" size="0.011 0.013" quat="0.7071068 0 0.7071068 0"
               material="dark"/>
-        <body name="f3_distal" pos="0 0 0.070" quat="0.9396926 0.3420201 0 0">
+        <body name="f3_distal" pos="0 0 0.070" quat="0.9396926207859084 0.3420201433256687 0 0">
           <joint name="f3_distal" class="distal" axis="1 0 0"/>
           <geom name="f3_distal" class="collision" size="0.011 0.009 0.0275" pos="0 0 0.0275"
                 mass="0.06"/>
@@ -164,12 +163,13 @@
   </equality>
 
   <actuator>
+    <!-- ctrl layout: spread, then the three proximal servos, then the three distal servos. -->
     <position name="spread_motor" class="spread" joint="f1_spread"/>
     <position name="f1_proximal_motor" class="proximal" joint="f1_proximal"/>
-    <position name="f1_distal_motor" class="distal" joint="f1_distal"/>
     <position name="f2_proximal_motor" class="proximal" joint="f2_proximal"/>
-    <position name="f2_distal_motor" class="distal" joint="f2_distal"/>
     <position name="f3_proximal_motor" class="proximal" joint="f3_proximal"/>
+    <position name="f1_distal_motor" class="distal" joint="f1_distal"/>
+    <position name="f2_distal_motor" class="distal" joint="f2_distal"/>
     <position name="f3_distal_motor" class="distal" joint="f3_distal"/>
   </actuator>
 </mujoco>

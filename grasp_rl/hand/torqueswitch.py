@@ -6,11 +6,13 @@ worm gear holds the proximal link where it stopped. Here each finger has two for
 position servos (no coupling equality, which the second servo would fight):
 
 - ``closing``: the proximal target ramps toward 2.44 rad at `close_speed`; the distal target
-  is 1/3 of the proximal angle (led by one chunk so that it keeps pace).
+  is 1/3 of the proximal angle, led by one chunk and by the servo's lag so that it keeps pace.
 - The proximal link counts as stopped when its servo force exceeds `breakaway_fraction` of its
   limit while the joint no longer closes (speed below `stall_speed`, backwards included).
   Then the finger's lock equality (declared inactive in the MJCF) is switched on at the
-  current angle and the finger enters ``breakaway``: the distal target ramps to 0.84 rad.
+  current angle and the finger enters ``breakaway``: the distal target jumps to 0.84 rad, so
+  the force-limited distal servo closes and then keeps squeezing, following the object if it
+  shifts.
 - A finger is ``done`` when its distal link is stopped the same way (a distal link blocked
   before breakaway stalls the whole finger, as the motor would), or when its last moving
   target reached its limit and the joint stopped (a miss closes fully).
@@ -36,7 +38,7 @@ class TorqueSwitchSettings:
     chunk_steps: int = 10
     """Physics steps between two controller updates (20 ms at 2 ms)."""
     close_speed: float = 4.0
-    """Ramp rate of the proximal targets, and of a distal target after breakaway."""
+    """Ramp rate of the proximal targets."""
     breakaway_fraction: float = 0.9
     stall_speed: float = 0.05
 
@@ -72,6 +74,13 @@ class TorqueSwitch:
         self._p_dof = [int(model.jnt_dofadr[j]) for j in p_jnt]
         self._d_dof = [int(model.jnt_dofadr[j]) for j in d_jnt]
         self._locks = ids(mujoco.mjtObj.mjOBJ_EQUALITY, c.LOCK_EQUALITIES)
+        # A position servo trails a target moving at speed v by (kv + damping) v / kp: lead the
+        # distal target by that time constant plus one chunk so that it keeps pace.
+        self._d_lag = [
+            (-float(model.actuator_biasprm[a, 2]) + float(model.dof_damping[dof]))
+            / float(model.actuator_gainprm[a, 0])
+            for a, dof in zip(self._d_act, self._d_dof, strict=True)
+        ]
         self._p_limit = [float(model.actuator_forcerange[a, 1]) for a in self._p_act]
         self._d_limit = [float(model.actuator_forcerange[a, 1]) for a in self._d_act]
         self.modes: list[str] = []
@@ -113,10 +122,8 @@ class TorqueSwitch:
             if mode == "closing":
                 self._target_p[i] = min(self._target_p[i] + ramp, p_hi)
                 q, v = data.qpos[self._p_qpos[i]], data.qvel[self._p_dof[i]]
-                lead = (q + v * chunk_dt) * c.DISTAL_RATIO
+                lead = (q + v * (chunk_dt + self._d_lag[i])) * c.DISTAL_RATIO
                 self._target_d[i] = float(np.clip(lead, 0.0, d_hi))
-            elif mode == "breakaway":
-                self._target_d[i] = min(self._target_d[i] + ramp, d_hi)
             data.ctrl[self._p_act[i]] = self._target_p[i]
             data.ctrl[self._d_act[i]] = self._target_d[i]
 
@@ -127,9 +134,12 @@ class TorqueSwitch:
             if mode == "closing":
                 if self._blocked(data, self._p_act[i], self._p_dof[i], self._p_limit[i]):
                     self._break_away(data, i)
-                elif self._blocked(data, self._d_act[i], self._d_dof[i], self._d_limit[i]) or (
-                    self._target_p[i] == p_hi and self._stopped(data, self._p_dof[i])
-                ):
+                elif self._blocked(data, self._d_act[i], self._d_dof[i], self._d_limit[i]):
+                    self.modes[i] = "done"
+                elif self._target_p[i] == p_hi and self._stopped(data, self._p_dof[i]):
+                    # Closed fully: the distal settles at exactly a third, without the lead.
+                    q = float(data.qpos[self._p_qpos[i]])
+                    self._target_d[i] = min(q * c.DISTAL_RATIO, d_hi)
                     self.modes[i] = "done"
             elif mode == "breakaway":
                 if self._blocked(data, self._d_act[i], self._d_dof[i], self._d_limit[i]) or (
@@ -145,7 +155,8 @@ class TorqueSwitch:
         data.eq_active[eq] = 1
         # The worm gear holds: the servo no longer pushes, the lock carries the load.
         self._target_p[i] = angle
-        self._target_d[i] = float(data.qpos[self._d_qpos[i]])
+        # The distal is driven toward its limit and keeps squeezing with its servo's force.
+        self._target_d[i] = c.DISTAL_RANGE[1]
         self.lock_angles[i] = angle
         self.modes[i] = "breakaway"
 
