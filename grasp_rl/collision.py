@@ -53,8 +53,10 @@ class _Sweep:
 
     postures: tuple[_Posture, ...]
     bound: float  # every swept point is this close to a sample (m)
-    lo: np.ndarray  # (G, 3) bounds of each geom over all samples, palm frame
-    hi: np.ndarray  # (G, 3)
+    lo: np.ndarray  # (S G, 3) bounds of every geom in every sample, palm frame
+    hi: np.ndarray  # (S G, 3)
+    union_lo: np.ndarray  # (G, 3) bounds of each geom over all samples
+    union_hi: np.ndarray  # (G, 3)
 
 
 class HandCollisionChecker:
@@ -210,16 +212,20 @@ class HandCollisionChecker:
         pose = _check_pose(pose)
         sweep = self._sweep(spread)
         reach = margin + sweep.bound
-        near = self._parts.box_gaps(pose, sweep.lo, sweep.hi) <= reach  # (P, G) any sample close
-        candidates = np.flatnonzero(near.any(axis=1))
-        if not len(candidates):
+        near = self._parts.box_gaps(pose, sweep.union_lo, sweep.union_hi) <= reach  # (P, G)
+        parts = np.flatnonzero(near.any(axis=1))
+        if not len(parts):
             return False
-        self._parts.place(pose, candidates)
-        for posture in sweep.postures:
-            close = near & (self._parts.box_gaps(pose, posture.geoms.lo, posture.geoms.hi) <= reach)
-            for p, g in zip(*np.nonzero(close), strict=True):
-                if fcl.distance(posture.objects[g], self._parts.objects[p]) < reach:
-                    return True
+        count = len(sweep.postures)
+        gaps = self._parts.box_gaps(pose, sweep.lo, sweep.hi, parts).reshape(len(parts), count, -1)
+        gaps[~np.broadcast_to(near[parts, None, :], gaps.shape)] = np.inf
+        close = np.flatnonzero(gaps <= reach)
+        close = close[np.argsort(gaps.flat[close])]  # nearest first: a hit ends the search early
+        rows, samples, geoms = np.unravel_index(close, gaps.shape)
+        self._parts.place(pose, parts)
+        for p, s, g in zip(parts[rows], samples, geoms, strict=True):
+            if fcl.distance(sweep.postures[s].objects[g], self._parts.objects[p]) < reach:
+                return True
         return False
 
     # -- internals ---------------------------------------------------------------------------
@@ -246,8 +252,10 @@ class HandCollisionChecker:
             sweep = self._sweeps[key] = _Sweep(
                 postures=postures,
                 bound=sampling_bound(transforms, self._geoms.radii),
-                lo=np.min([p.geoms.lo for p in postures], axis=0),
-                hi=np.max([p.geoms.hi for p in postures], axis=0),
+                lo=np.concatenate([p.geoms.lo for p in postures]),
+                hi=np.concatenate([p.geoms.hi for p in postures]),
+                union_lo=np.min([p.geoms.lo for p in postures], axis=0),
+                union_hi=np.max([p.geoms.hi for p in postures], axis=0),
             )
         return sweep
 

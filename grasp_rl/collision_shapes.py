@@ -62,13 +62,20 @@ class ObjectParts:
         for p in range(len(self.objects)) if which is None else which:
             self.objects[p].setTransform(transform)
 
-    def box_gaps(self, pose: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """(P, G) gap between each part's bounding box, seen as an axis-aligned box in the
-        hand frame at `pose`, and boxes `lo`, `hi` (G, 3) in that frame: a lower bound on the
-        distance between anything inside them."""
+    def box_gaps(
+        self, pose: np.ndarray, lo: np.ndarray, hi: np.ndarray, which: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(P, G) gap between each part's (or the parts `which`'s) bounding box, seen as an
+        axis-aligned box in the hand frame at `pose`, and boxes `lo`, `hi` (G, 3) in that
+        frame: a lower bound on the distance between anything inside them."""
         rot = pose[:3, :3]
-        centres = ((self.centres - pose[:3, 3]) @ rot)[:, None, :]  # (P, 1, 3)
-        halves = (self.halves @ np.abs(rot))[:, None, :]  # (P, 1, 3)
+        centres, halves = (
+            (self.centres, self.halves)
+            if which is None
+            else (self.centres[which], self.halves[which])
+        )
+        centres = ((centres - pose[:3, 3]) @ rot)[:, None, :]  # (P, 1, 3)
+        halves = (halves @ np.abs(rot))[:, None, :]  # (P, 1, 3)
         gap = np.maximum(np.maximum(lo - centres, centres - hi) - halves, 0.0)  # (P, G, 3)
         return np.sqrt((gap * gap).sum(axis=-1))
 
