@@ -243,6 +243,18 @@ def test_user_mesh_in_every_format_loads_scaled_and_resting(tmp_path, suffix):
     assert o.source == str(path.resolve())
 
 
+def test_float32_mesh_in_millimetres_far_from_the_origin(tmp_path):
+    # STL rounds coordinates near 5000 mm to ~0.5 mm / 2^10: the box's faces are no longer
+    # exactly flat, yet it must still come to rest on its largest face.
+    box = trimesh.creation.box(1000.0 * BOX_SIZE).apply_transform(_rotation([0.3, -0.5, 0.9]))
+    path = tmp_path / "far_mm.stl"
+    box.apply_translation([5000.0, -3000.0, 2000.0]).export(path)
+    o = load_object(path, scale=0.001)
+    np.testing.assert_allclose(o.extents, BOX_SIZE[[2, 1, 0]], atol=2e-6)
+    np.testing.assert_allclose(o.com, [0.0, 0.0, BOX_SIZE[0] / 2], atol=2e-6)
+    assert len(support_polygon(o.mesh.vertices)) == 4
+
+
 def test_user_mesh_mass_or_density(tmp_path):
     path = tmp_path / "block.stl"
     _tilted_box().export(path)

@@ -18,7 +18,7 @@ from trimesh.transformations import rotation_matrix
 
 from grasp_rl.objects.stable_pose import stable_poses
 
-_CONTACT_TOL = 1e-6
+_CONTACT_TOL = 1e-5
 """Vertices within this fraction of the mesh's size above its lowest point touch the table."""
 
 
