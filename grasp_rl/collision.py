@@ -13,6 +13,10 @@ prefilter) discard hand-geom / part pairs that are apart, and runs fcl's narrowp
 rest. The table (the half-space z < 0 of the object frame) needs no fcl call: each geom's lowest
 point follows exactly from its support function.
 
+`closing_sweep_hits` is the same question for the whole closing motion (the prescreen that
+spares physics runs which could only miss): the closing path is sampled, and the distance test
+is widened by the largest move of any geom point between samples, so it never misses.
+
 Penetration depth between non-convex BVH meshes reads as 0 in fcl, and a BVH misses a geom that
 lies wholly inside it; convex parts have neither problem, which is why the object is taken as
 its convex parts (the union MuJoCo collides too).
@@ -202,13 +206,17 @@ class HandCollisionChecker:
     def closing_sweep_hits(
         self, pose: npt.ArrayLike, spread: float, *, margin: float = SWEEP_MARGIN
     ) -> bool:
-        """True unless the whole volume the fingers sweep while closing freely (`closing`,
-        palm fixed at `pose`, spread held) stays farther than `margin` from the object.
+        """True unless the whole volume the hand sweeps while closing freely (`closing`; palm
+        fixed at `pose`, spread held; palm geoms included) stays farther than `margin` from
+        the object.
 
         False means closing cannot touch the object: a physics run could only report a miss.
         Conservative: the closing path is sampled and the margin widened by the largest gap
-        between samples, so no swept point is missed. The table is ignored.
+        between samples, so no swept point is missed. The table is ignored. `margin` covers
+        what the kinematic path leaves out (servo lag of the distal links, a yielding weld).
         """
+        if not np.isfinite(margin) or margin < 0.0:
+            raise ValueError(f"margin must be finite and >= 0, got {margin}")
         pose = _check_pose(pose)
         sweep = self._sweep(spread)
         reach = margin + sweep.bound

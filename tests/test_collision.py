@@ -437,3 +437,26 @@ def test_closing_sweep_is_conservative(source):
     # A safety margin only adds hits.
     wide = np.array([checker.closing_sweep_hits(p, s, margin=0.02) for p, s in pairs])
     assert np.all(wide[sweep]) and wide.sum() > sweep.sum()
+
+
+def test_closing_sweep_misses_only_where_physics_misses():
+    """Against the real thing: the executor closes the hand in MuJoCo at free poses within 3 cm
+    of the object; wherever the sweep check says miss, physics finds no contact."""
+    from grasp_rl.executor import GraspExecutor
+
+    obj = cylinder_object()
+    checker = HandCollisionChecker.for_object(obj)
+    executor = GraspExecutor(obj)
+    poses, spreads = random_poses(1500, seed=12)
+    tried = misses = touches = 0
+    for pose, spread in zip(poses, spreads, strict=True):
+        if checker.collides(pose, spread) or checker.distance(pose, spread, table=False) > 0.03:
+            continue
+        touched = executor.execute(pose, float(spread)).n_contacts > 0
+        if not checker.closing_sweep_hits(pose, spread):
+            assert not touched
+            misses += 1
+        tried, touches = tried + 1, touches + touched
+        if tried == 100:
+            break
+    assert tried == 100 and misses >= 40 and touches >= 3
