@@ -66,8 +66,9 @@ def add_object(spec: mujoco.MjSpec, obj: GraspObject) -> mujoco.MjsBody:
         inertia[0, 2],
         inertia[1, 2],
     ]
-    # The object's geoms win the contact-parameter mix (priority), so every contact uses the
-    # object's friction: the coefficient the GWS assumes.
+    # The object's geoms win the contact-parameter mix against the hand's (priority), so every
+    # hand contact uses the object's friction: the coefficient the GWS assumes. The table
+    # (priority 2) sets its own contacts with the object.
     friction = [float(obj.friction), OBJECT_TORSIONAL_FRICTION, OBJECT_ROLLING_FRICTION]
     for i, part in enumerate(obj.convex_parts):
         mesh = _add_mesh(spec, f"object_part_{i}", part)

@@ -30,9 +30,11 @@
     <geom name="floor" type="plane" size="0 0 0.05" pos="0 0 -0.75" material="groundplane"
           contype="1" conaffinity="3"/>
     <body name="table">
-      <!-- Top surface at z = 0. -->
+      <!-- Top surface at z = 0. Priority 2 wins over the object's 1: object-table contacts
+           use the table's friction and condim 3 (no torsional rows: a multi-part object
+           rests on many contacts, and they cost solver time). -->
       <geom name="table" type="box" size="0.4 0.4 0.02" pos="0 0 -0.02" material="tabletop"
-            contype="1" conaffinity="3" condim="4" friction="0.8 0.005 0.0001"
+            contype="1" conaffinity="3" condim="3" priority="2" friction="0.8 0.005 0.0001"
             solref="0.004 1"/>
       <geom type="box" size="0.02 0.02 0.355" pos="0.36 0.36 -0.395" rgba="0.3 0.25 0.2 1"
             contype="0" conaffinity="0"/>

@@ -150,7 +150,9 @@ def test_object_is_composed_with_its_own_inertial_and_friction():
     for g in colliding:
         assert model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH
         assert model.geom_friction[g][0] == pytest.approx(obj.friction)
-        assert model.geom_priority[g] > model.geom_priority[model.geom(scene.TABLE_GEOM).id]
+        # The object's parameters win against the hand's, the table's against the object's.
+        assert model.geom_priority[g] > model.geom_priority[model.geom("f1_distal").id]
+        assert model.geom_priority[g] < model.geom_priority[model.geom(scene.TABLE_GEOM).id]
     # The object at qpos0 rests on the table: object frame == world frame.
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
