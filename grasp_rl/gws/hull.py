@@ -18,7 +18,8 @@ import numpy.typing as npt
 from scipy.spatial import ConvexHull, QhullError
 
 RANK_RTOL = 1e-9
-"""Singular values below this fraction of the largest count as zero in the rank test."""
+"""Singular values below this fraction of the set's scale (its largest singular value or
+coordinate, whichever is larger) count as zero in the rank test."""
 
 INTERIOR_RTOL = 1e-12
 """The origin must lie deeper than this fraction of the set's radius inside every facet to
