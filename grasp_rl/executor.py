@@ -50,7 +50,11 @@ class ExecutorSettings:
     max_close_steps: int = 600
     """Give up closing after this many steps (a miss closes fully well within it)."""
     settle_steps: int = 40
-    """Steps after every finger stopped, before contacts are read."""
+    """Steps after every finger stopped, before contacts are read..."""
+    max_settle_steps: int = 200
+    """...and more, in chunks, up to this many in all while the object still moves."""
+    rest_speed: float = 0.005
+    """The object is at rest below this speed (m/s; rad/s times 0.1 m for its rotation)."""
     penetration_tolerance: float = 0.001
     """An initial hand-object or hand-table penetration deeper than this (m) is a collision."""
     noslip_iterations: int | None = None
@@ -77,6 +81,8 @@ class ExecutorSettings:
         for name in ("settle_steps", "hold_steps"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0")
+        if self.max_settle_steps < self.settle_steps or self.rest_speed <= 0:
+            raise ValueError("max_settle_steps must be >= settle_steps, rest_speed positive")
         if self.lift_tolerance <= 0 or self.creep_tolerance <= 0:
             raise ValueError("lift_tolerance and creep_tolerance must be positive")
         if self.penetration_tolerance < 0:
@@ -173,9 +179,7 @@ class GraspExecutor:
 
         self.torqueswitch.reset(d)
         steps = self.torqueswitch.close(d, s.max_close_steps)
-        if s.settle_steps:
-            mujoco.mj_step(m, d, nstep=s.settle_steps)
-        steps += s.settle_steps
+        steps += self._settle()
         idx = self.index
         contacts = hand_object_contacts(m, d, idx.hand_geoms, idx.object_geoms, idx.object_body)
         joints = {n: float(d.qpos[a]) for n, a in idx.joint_qpos.items()}
@@ -223,6 +227,22 @@ class GraspExecutor:
         d.ctrl[:] = 0.0
         d.ctrl[self._spread_act] = spread
         mujoco.mj_forward(m, d)
+
+    def _settle(self) -> int:
+        m, d, s = self.model, self.data, self.settings
+        chunk = self.settings.closing.chunk_steps
+        steps = 0
+        if s.settle_steps:
+            mujoco.mj_step(m, d, nstep=s.settle_steps)
+            steps = s.settle_steps
+        dof = self.index.object_dof
+        while steps + chunk <= s.max_settle_steps:
+            linear, angular = d.qvel[dof : dof + 3], d.qvel[dof + 3 : dof + 6]
+            if max(np.linalg.norm(linear), 0.1 * np.linalg.norm(angular)) < s.rest_speed:
+                break
+            mujoco.mj_step(m, d, nstep=chunk)
+            steps += chunk
+        return steps
 
     def _lift(self) -> tuple[bool, float, int]:
         m, d, s, idx = self.model, self.data, self.settings, self.index

@@ -10,12 +10,13 @@ position servos (no coupling equality, which the second servo would fight):
 - The proximal link counts as stopped when its servo force exceeds `breakaway_fraction` of its
   limit while the joint no longer closes (speed below `stall_speed`, backwards included).
   Then the finger's lock equality (declared inactive in the MJCF) is switched on at the
-  current angle and the finger enters ``breakaway``: the distal target jumps to 0.84 rad, so
-  the force-limited distal servo closes and then keeps squeezing, following the object if it
-  shifts.
+  current angle and the finger enters ``breakaway``: the distal target ramps on toward
+  0.84 rad alone.
 - A finger is ``done`` when its distal link is stopped the same way (a distal link blocked
   before breakaway stalls the whole finger, as the motor would), or when its last moving
-  target reached its limit and the joint stopped (a miss closes fully).
+  target reached its limit and the joint stopped (a miss closes fully). A finger done after
+  breakaway keeps its distal target at the limit: the servo goes on squeezing with its full
+  force and follows the object if it shifts.
 
 The controller writes `data.ctrl`, `data.eq_active` and the locks' `model.eq_data` (always set
 before a lock is switched on, so nothing carries from one trial to the next).
@@ -38,7 +39,7 @@ class TorqueSwitchSettings:
     chunk_steps: int = 10
     """Physics steps between two controller updates (20 ms at 2 ms)."""
     close_speed: float = 4.0
-    """Ramp rate of the proximal targets."""
+    """Ramp rate of the proximal targets, and of a distal target after breakaway."""
     breakaway_fraction: float = 0.9
     stall_speed: float = 0.05
 
@@ -124,6 +125,8 @@ class TorqueSwitch:
                 q, v = data.qpos[self._p_qpos[i]], data.qvel[self._p_dof[i]]
                 lead = (q + v * (chunk_dt + self._d_lag[i])) * c.DISTAL_RATIO
                 self._target_d[i] = float(np.clip(lead, 0.0, d_hi))
+            elif mode == "breakaway":
+                self._target_d[i] = min(self._target_d[i] + ramp, d_hi)
             data.ctrl[self._p_act[i]] = self._target_p[i]
             data.ctrl[self._d_act[i]] = self._target_d[i]
 
@@ -145,6 +148,10 @@ class TorqueSwitch:
                 if self._blocked(data, self._d_act[i], self._d_dof[i], self._d_limit[i]) or (
                     self._target_d[i] == d_hi and self._stopped(data, self._d_dof[i])
                 ):
+                    # Keep squeezing with the full servo force, so that the distal follows
+                    # the object if it shifts later (settling, lifting).
+                    self._target_d[i] = d_hi
+                    data.ctrl[self._d_act[i]] = d_hi
                     self.modes[i] = "done"
 
     def _break_away(self, data: mujoco.MjData, i: int) -> None:
@@ -155,8 +162,9 @@ class TorqueSwitch:
         data.eq_active[eq] = 1
         # The worm gear holds: the servo no longer pushes, the lock carries the load.
         self._target_p[i] = angle
-        # The distal is driven toward its limit and keeps squeezing with its servo's force.
-        self._target_d[i] = c.DISTAL_RANGE[1]
+        # The distal ramps on from where it is (a jump to its limit would slam it into the
+        # object).
+        self._target_d[i] = float(data.qpos[self._d_qpos[i]])
         self.lock_angles[i] = angle
         self.modes[i] = "breakaway"
 
