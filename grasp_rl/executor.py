@@ -10,8 +10,9 @@ the proximal servo target ramps toward its limit at `close_speed` and the distal
 at 1/3 of the proximal angle. When the proximal link is stopped (its servo force near the limit
 while it no longer closes) the clutch "breaks away": a lock equality holds the proximal joint,
 as the worm gear does, and the distal target ramps on alone until the distal link stalls or
-reaches its limit. A finger whose distal link is stopped first stalls as a whole. When every
-finger has stopped, the hand settles and the contacts are read.
+reaches its limit; from then on its servo squeezes with its full force. A finger whose distal
+link is stopped first stalls as a whole (`grasp_rl.hand.TorqueSwitch`). When every finger has
+stopped, the hand settles until the object is at rest, and the contacts are read.
 
 Lift test: with gravity on, the mocap body rises `lift_height` along world z on a smooth
 (cubic) profile and holds. The grasp holds if the object left the table, rose at least half
@@ -58,8 +59,9 @@ class ExecutorSettings:
     penetration_tolerance: float = 0.001
     """An initial hand-object or hand-table penetration deeper than this (m) is a collision."""
     noslip_iterations: int | None = None
-    """Override the MJCF's noslip iterations (2); 0 is ~1.2-1.4x faster and lifts nearly as
-    well (see assets/barrett_hand/README.md)."""
+    """Override the MJCF's noslip iterations (2). With 0 a step in contact is ~30 % cheaper
+    but squeezed objects creep and grasps take longer to settle (assets/barrett_hand/README.md
+    and scripts/bench_grasp.py give the figures)."""
     lift_height: float = 0.10
     lift_steps: int = 200
     """Steps of the lift motion (0.4 s at 2 ms)."""

@@ -6,7 +6,8 @@ that the open hand can take without touching the object or the table (the execut
 MuJoCo collision gate picks them), then times `GraspExecutor.execute` on them without and with
 the lift test. The time inside `mj_step` is measured by timing every `mj_step` call the
 executor and its TorqueSwitch make (the rest is Python: placing the hand, the controller
-between chunks, reading contacts).
+between chunks, reading contacts). Times are this process's CPU time (`time.process_time`),
+best of `--repeat` passes, so that other processes on a shared machine disturb them less.
 
     python scripts/bench_grasp.py [--grasps 40] [--repeat 3] [--seed 0] [--noslip N]
 """
@@ -93,9 +94,9 @@ class StepTimer:
 
     def __enter__(self) -> StepTimer:
         def timed(model, data, nstep=1):
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             self._step(model, data, nstep=nstep)
-            self.seconds += time.perf_counter() - t0
+            self.seconds += time.process_time() - t0
             self.steps += nstep
 
         mujoco.mj_step = timed
@@ -111,9 +112,9 @@ def bench(ex: GraspExecutor, grasps: list, lift: bool, repeat: int) -> dict[str,
     best = None
     for _ in range(repeat):
         with StepTimer() as timer:
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             outcomes = [ex.execute(pose, spread, lift=lift) for pose, spread in grasps]
-            wall = time.perf_counter() - t0
+            wall = time.process_time() - t0
         if best is None or wall < best[0]:
             best = (wall, timer.seconds, timer.steps)
     wall, step_seconds, n_steps = best
@@ -145,9 +146,9 @@ def main() -> None:
     )
     print(header)
     for obj in objects():
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         ex = GraspExecutor(obj, settings=settings)
-        build_ms = 1e3 * (time.perf_counter() - t0)
+        build_ms = 1e3 * (time.process_time() - t0)
         grasps = side_grasps(ex, args.grasps, np.random.default_rng(args.seed))
         for lift in (False, True):
             r = bench(ex, grasps, lift, args.repeat)

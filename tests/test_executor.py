@@ -65,6 +65,15 @@ def test_side_power_grasp_touches_with_every_finger_and_lifts(power_grasp):
     assert 0 < out.steps < 1500
 
 
+def test_contacts_are_read_at_rest_before_the_lift(executor, power_grasp):
+    out = executor.execute(POWER_GRASP, 0.0, lift=False)
+    # The lift happens after the contacts are read: with and without it they are the same.
+    assert out.contacts == power_grasp.contacts and out.lift_ok is None
+    assert out.steps < power_grasp.steps
+    dof = executor.index.object_dof
+    assert np.linalg.norm(executor.data.qvel[dof : dof + 3]) < executor.settings.rest_speed
+
+
 def test_contacts_lie_on_the_surface_with_inward_normals(power_grasp):
     centre = np.array([0.0, 0.0, HEIGHT / 2])
     for c in power_grasp.contacts:
