@@ -37,8 +37,12 @@ def to_dict(config: Any) -> dict[str, Any]:
     return out
 
 
-def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
-    """Build dataclass `cls` from nested plain data; missing keys take their defaults."""
+def from_dict(cls: type[T], data: dict[str, Any], where: str = "", base: T | None = None) -> T:
+    """Build dataclass `cls` from nested plain data.
+
+    Missing keys keep the values of `base` (default: ``cls()``), nested tables included, so a
+    file that sets only ``agent.alpha`` keeps every other agent default.
+    """
     if not isinstance(data, dict):
         raise ConfigError(f"{where or 'config'}: expected a table, got {_show(data)}")
     hints = typing.get_type_hints(cls)
@@ -49,14 +53,20 @@ def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
             f"{where + ': ' if where else ''}unknown key(s) {', '.join(unknown)}; "
             f"known: {', '.join(sorted(names))}"
         )
-    kwargs = {
-        name: _convert(hints[name], value, f"{where}.{name}" if where else name)
-        for name, value in data.items()
-    }
+    if base is None:
+        base = cls()
+    kwargs = {}
+    for name, value in data.items():
+        key = f"{where}.{name}" if where else name
+        current = getattr(base, name)
+        if dataclasses.is_dataclass(hints[name]) and dataclasses.is_dataclass(current):
+            kwargs[name] = from_dict(hints[name], value, key, base=current)
+        else:
+            kwargs[name] = _convert(hints[name], value, key)
     try:
-        return cls(**kwargs)
-    except ConfigError:
-        raise
+        return dataclasses.replace(base, **kwargs)
+    except ConfigError as exc:
+        raise ConfigError(f"{where + ': ' if where else ''}{exc}") from None
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{where or 'config'}: {exc}") from None
 

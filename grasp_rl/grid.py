@@ -49,8 +49,9 @@ class GridConfig:
     """Step of roll, pitch and yaw, degrees; must divide 90."""
     spread_levels_deg: tuple[float, ...] = (0.0, 90.0, 180.0)
     """The spread angles the hand may take, degrees, ascending within [0, 180]."""
-    workspace_margin: float = 0.12
-    """How far beyond the object's bounding box the palm may go, metres."""
+    workspace_margin: float = 0.2
+    """How far beyond the object's bounding box the palm may go, metres (more than the open
+    hand's reach, so that every approach pose fits)."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.position_step) and self.position_step > 0):

@@ -76,3 +76,15 @@ def test_atomic_write_keeps_the_old_file_on_failure(tmp_path, monkeypatch):
         write_bytes_atomic(target, b"new")
     assert target.read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.txt"]
+
+
+@dataclass(frozen=True)
+class WithTunedDefault:
+    inner: Inner = field(default_factory=lambda: Inner(rate=0.9, name="tuned"))
+
+
+def test_partial_nested_table_keeps_the_parent_defaults():
+    # Setting one nested key must not fall back to Inner's own defaults for the others.
+    assert from_dict(WithTunedDefault, {"inner": {"name": "x"}}) == WithTunedDefault(
+        inner=Inner(rate=0.9, name="x")
+    )

@@ -1,6 +1,6 @@
 """Command-line interface. Importing the command modules registers their subcommands."""
 
-from grasp_rl.cli import objects_cmd  # noqa: F401  (registers `grasp-rl objects`)
+from grasp_rl.cli import objects_cmd, train_cmd  # noqa: F401  (register their subcommands)
 from grasp_rl.cli.app import app, main
 
 __all__ = ["app", "main"]

@@ -17,6 +17,12 @@ app = typer.Typer(
 )
 
 
+@app.callback()
+def _root() -> None:
+    """Learn, check and export grasps for a Barrett-like hand in MuJoCo."""
+    # A callback keeps `grasp-rl` a group even while only one subcommand is registered.
+
+
 def fail(message: str, code: int = 2) -> None:
     """Print one readable error line and exit non-zero (no traceback)."""
     print(f"grasp-rl: error: {message}", file=sys.stderr)

@@ -1,0 +1,84 @@
+"""Approach poses: where a search episode starts.
+
+The palm faces the object from one side, its centre on the line through the middle of the
+object's bounding box, so far out that the tips of the open (straight) fingers stay
+`standoff` metres short of the box; snapped to the search lattice.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from grasp_rl.errors import ConfigError
+from grasp_rl.grid import Cell, Grid
+from grasp_rl.hand import constants as hand
+
+#: How far the open hand reaches out of the palm along its +z axis (knuckle height, proximal
+#: link, bent distal link, plus the finger's thickness), metres.
+OPEN_HAND_REACH = (
+    hand.PROXIMAL_AXIS_HEIGHT
+    + hand.PROXIMAL_LENGTH
+    + hand.DISTAL_LENGTH * math.cos(hand.DISTAL_BEND)
+    + 0.01
+)
+
+#: Side of the object the palm comes from -> palm roll, pitch, yaw in degrees. The palm's +z
+#: axis (the closing direction) then points at the object: "top" looks down, "+x" looks along
+#: -x. From the sides the palm's y axis (toward F3) stays horizontal, so that no finger starts
+#: below the table top.
+APPROACH_RPY_DEG: dict[str, tuple[float, float, float]] = {
+    "top": (180.0, 0.0, 0.0),
+    "+x": (0.0, -90.0, 0.0),
+    "-x": (0.0, 90.0, 0.0),
+    "+y": (0.0, 90.0, -90.0),
+    "-y": (0.0, 90.0, 90.0),
+}
+
+
+def approach_cell(
+    grid: Grid, bounds: np.ndarray, direction: str, standoff: float, spread: int
+) -> Cell:
+    """The lattice cell of the approach pose from `direction` (a key of APPROACH_RPY_DEG)."""
+    if direction not in APPROACH_RPY_DEG:
+        raise ConfigError(
+            f"unknown approach direction {direction!r}; known: {', '.join(APPROACH_RPY_DEG)}"
+        )
+    bounds = np.asarray(bounds, dtype=float)
+    centre = bounds.mean(axis=0)
+    position = centre.copy()
+    out = standoff + OPEN_HAND_REACH
+    if direction == "top":
+        position[2] = bounds[1, 2] + out
+    else:
+        axis = "xyz".index(direction[1])
+        position[axis] = bounds[1, axis] + out if direction[0] == "+" else bounds[0, axis] - out
+    step = grid.config.position_step
+    ijk = np.rint(position / step).astype(int)
+    ijk = np.clip(ijk, grid.lower, grid.upper)
+    angles = [round(a / grid.config.angle_step_deg) for a in APPROACH_RPY_DEG[direction]]
+    return grid.canonical((*map(int, ijk), *angles, spread))
+
+
+def approach_axis(grid: Grid, cell: Cell) -> np.ndarray:
+    """(3,) the palm's closing direction in the object frame."""
+    return grid.rotation(cell)[:, 2]
+
+
+def start_candidates(grid: Grid, cell: Cell, reach: int = 6) -> list[Cell]:
+    """`cell` and the cells around it to try when it collides: backed off along the approach
+    and raised above the table, nearest first."""
+    axis = -approach_axis(grid, cell)
+    back = np.rint(axis).astype(int)
+    out = []
+    for total in range(2 * reach + 1):
+        for up in range(min(total, reach) + 1):
+            behind = total - up
+            if behind > reach:
+                continue
+            i, j, k = np.array(cell[:3]) + behind * back + (0, 0, up)
+            candidate = (int(i), int(j), int(k), *cell[3:])
+            if grid.contains(candidate):
+                out.append(candidate)
+    return out

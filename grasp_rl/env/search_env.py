@@ -1,0 +1,266 @@
+"""The grasp search as a Gymnasium environment."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from grasp_rl.env.approach import APPROACH_RPY_DEG, approach_cell, start_candidates
+from grasp_rl.errors import ConfigError
+from grasp_rl.evaluation import Evaluation, GraspCollector, GraspEvaluator
+from grasp_rl.graspset import GraspSet
+from grasp_rl.grid import ALL_ACTIONS, GRASP, Cell, Grid, GridConfig
+from grasp_rl.objects.model import GraspObject
+from grasp_rl.reward import RewardConfig
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """How an episode of the search runs."""
+
+    actions: tuple[str, ...] = ALL_ACTIONS
+    """The actions offered, a subset of grasp_rl.grid.ALL_ACTIONS that includes "grasp"."""
+    approach_directions: tuple[str, ...] = ("top", "+x", "-x", "+y", "-y")
+    """Sides the palm may start from (grasp_rl.env.approach.APPROACH_RPY_DEG)."""
+    standoff: float = 0.04
+    """Distance of the start pose beyond the object's bounding box, metres."""
+    start_spread: int = 0
+    """Index into grid.spread_levels_deg of the spread at the start."""
+    max_steps: int = 25
+    """Moves per episode before it is cut off (truncated)."""
+    move_reward: float = 0.0
+    """Reward of every move that is not a grasp."""
+    prescreen: bool = True
+    """Answer grasps whose closing fingers cannot reach the object without physics."""
+
+    def __post_init__(self) -> None:
+        unknown = [a for a in self.actions if a not in ALL_ACTIONS]
+        if unknown or GRASP not in self.actions or len(set(self.actions)) != len(self.actions):
+            raise ConfigError(
+                f"env.actions must be distinct names from {list(ALL_ACTIONS)} including "
+                f"'grasp', got {list(self.actions)}"
+            )
+        bad = [d for d in self.approach_directions if d not in APPROACH_RPY_DEG]
+        if bad or not self.approach_directions:
+            raise ConfigError(
+                f"env.approach_directions must be among {list(APPROACH_RPY_DEG)}, "
+                f"got {list(self.approach_directions)}"
+            )
+        if self.max_steps < 1:
+            raise ConfigError(f"env.max_steps must be >= 1, got {self.max_steps}")
+        if self.standoff < 0:
+            raise ConfigError(f"env.standoff must be >= 0, got {self.standoff}")
+
+
+class GraspSearchEnv(gym.Env):
+    """Search for grasps by moving the open hand around an object on a lattice.
+
+    ## Observation
+    ``MultiDiscrete`` of 8 ints: the lattice cell ``(i, j, k, roll, pitch, yaw, spread)``
+    (grasp_rl.grid: position ``i, j, k`` times the position step, angles times the angle
+    step, spread level) and ``tried`` (1 once the grasp was executed).
+
+    ## Actions
+    ``Discrete(len(config.actions))``, by default:
+
+    | index | name | effect |
+    |---|---|---|
+    | 0-5 | +x -x +y -y +z -z | move one step along the palm's own axis (+z: toward the object) |
+    | 6-11 | +roll -roll +pitch -pitch +yaw -yaw | change one Euler angle by one step |
+    | 12-13 | +spread -spread | next/previous spread level |
+    | 14 | grasp | close the hand here (terminal) |
+
+    A move that would leave the workspace or put the open hand into the object or the table
+    is masked: ``info["action_mask"]`` and ``action_masks()`` give the int8 mask. A masked
+    action leaves the state unchanged (``info["invalid_action"] = True``).
+
+    ## Reward
+    Moves: ``config.move_reward`` (0). Grasp: the method's reward (grasp_rl.reward): -100 for
+    fewer than 2 contacts, -1 without force closure, the Ferrari-Canny epsilon otherwise.
+
+    ## Episode
+    Starts at an approach pose (grasp_rl.env.approach) from a side drawn from
+    ``config.approach_directions``, or at ``options["start_cell"]``; ends after the grasp
+    (terminated) or after ``config.max_steps`` moves (truncated).
+
+    ## Counters
+    ``grasp_trials`` (grasps the agent chose), ``evaluator.physics_evaluations`` (those that
+    ran MuJoCo: the outcome per cell is cached), ``distinct_grasps`` (stable grasps found).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        obj: GraspObject,
+        *,
+        config: EnvConfig | None = None,
+        grid_config: GridConfig | None = None,
+        reward_config: RewardConfig | None = None,
+        evaluator: GraspEvaluator | None = None,
+        grasp_set: GraspSet | None = None,
+    ) -> None:
+        self.obj = obj
+        self.config = config or EnvConfig()
+        bounds = np.asarray(obj.mesh.bounds, dtype=float)
+        self.bounds = bounds
+        if evaluator is None:
+            grid = Grid.around(grid_config or GridConfig(), bounds)
+            evaluator = GraspEvaluator(
+                obj,
+                grid,
+                reward_config=reward_config or RewardConfig(),
+                prescreen=self.config.prescreen,
+            )
+        self.evaluator = evaluator
+        self.grid = evaluator.grid
+        if not 0 <= self.config.start_spread < self.grid.n_spreads:
+            raise ConfigError(
+                f"env.start_spread must index grid.spread_levels_deg "
+                f"(0..{self.grid.n_spreads - 1}), got {self.config.start_spread}"
+            )
+        self.collector = GraspCollector(
+            self.grid, grasp_set if grasp_set is not None else GraspSet.from_object(obj)
+        )
+        self.actions = self.config.actions
+        self.grasp_action = self.actions.index(GRASP)
+        self.action_space = spaces.Discrete(len(self.actions))
+        lo = np.array([*self.grid.lower, 0, -self.grid.pitch_limit, 0, 0, 0])
+        hi = np.array(
+            [
+                *self.grid.upper,
+                self.grid.n_angles - 1,
+                self.grid.pitch_limit,
+                self.grid.n_angles - 1,
+                self.grid.n_spreads - 1,
+                1,
+            ]
+        )
+        self.observation_space = spaces.MultiDiscrete(hi - lo + 1, start=lo, dtype=np.int64)
+        self._masks: dict[Cell, np.ndarray] = {}
+        self._starts: dict[str, Cell] = {}
+        self.cell: Cell | None = None
+        self.tried = False
+        self.steps = 0
+        self.episodes = 0
+        self.grasp_trials = 0
+        self.last_evaluation: Evaluation | None = None
+
+    # -- counters ------------------------------------------------------------------------
+    @property
+    def distinct_grasps(self) -> int:
+        return len(self.collector)
+
+    @property
+    def grasp_set(self) -> GraspSet:
+        return self.collector.grasp_set
+
+    # -- masks -----------------------------------------------------------------------------
+    def mask(self, cell: Cell) -> np.ndarray:
+        """(n_actions,) int8: 1 where the action is allowed in `cell` (before the grasp)."""
+        mask = self._masks.get(cell)
+        if mask is None:
+            mask = np.zeros(len(self.actions), dtype=np.int8)
+            for index, action in enumerate(self.actions):
+                if action == GRASP:
+                    mask[index] = 1
+                    continue
+                target = self.grid.move(cell, action)
+                mask[index] = target is not None and not self.evaluator.collides(target)
+            self._masks[cell] = mask
+        return mask
+
+    def action_masks(self) -> np.ndarray:
+        """The mask of the current state (all zeros once the grasp was tried)."""
+        if self.cell is None or self.tried:
+            return np.zeros(len(self.actions), dtype=np.int8)
+        return self.mask(self.cell).copy()
+
+    # -- episode ---------------------------------------------------------------------------
+    def start_cell(self, direction: str) -> Cell:
+        """The approach cell from `direction`, backed off until the open hand is free."""
+        cell = self._starts.get(direction)
+        if cell is None:
+            cell = approach_cell(
+                self.grid, self.bounds, direction, self.config.standoff, self.config.start_spread
+            )
+            free = [c for c in start_candidates(self.grid, cell) if not self.evaluator.collides(c)]
+            if not free:
+                raise ConfigError(
+                    f"no collision-free start pose from {direction!r}: increase env.standoff "
+                    "or grid.workspace_margin"
+                )
+            cell = free[0]
+            self._starts[direction] = cell
+        return cell
+
+    def _obs(self) -> np.ndarray:
+        assert self.cell is not None
+        return np.array([*self.cell, int(self.tried)], dtype=np.int64)
+
+    def _info(self, **extra: Any) -> dict[str, Any]:
+        return {"action_mask": self.action_masks(), "cell": self.cell, **extra}
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        options = options or {}
+        if "start_cell" in options:
+            cell = self.grid.canonical(tuple(int(v) for v in options["start_cell"]))
+            if not self.grid.contains(cell):
+                raise ValueError(f"start cell {cell} is outside the workspace")
+            direction = "given"
+        else:
+            directions = self.config.approach_directions
+            direction = directions[int(self.np_random.integers(len(directions)))]
+            cell = self.start_cell(direction)
+        self.cell = cell
+        self.tried = False
+        self.steps = 0
+        self.episodes += 1
+        self.last_evaluation = None
+        return self._obs(), self._info(approach=direction)
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self.cell is None or self.tried:
+            raise RuntimeError("step() called on a finished episode: call reset() first")
+        action = int(action)
+        if not 0 <= action < len(self.actions):
+            raise ValueError(f"action {action} is not in 0..{len(self.actions) - 1}")
+        self.steps += 1
+        if action == self.grasp_action:
+            self.grasp_trials += 1
+            evaluation = self.evaluator.evaluate(self.cell)
+            new = self.collector.record(evaluation, episode=self.episodes, trial=self.grasp_trials)
+            self.tried = True
+            self.last_evaluation = evaluation
+            info = self._info(evaluation=evaluation, new_grasp=new, reward_terms=evaluation.terms)
+            return self._obs(), float(evaluation.reward), True, False, info
+        invalid = not self.mask(self.cell)[action]
+        if not invalid:
+            target = self.grid.move(self.cell, self.actions[action])
+            assert target is not None
+            self.cell = target
+        truncated = self.steps >= self.config.max_steps
+        info = self._info(invalid_action=invalid)
+        return self._obs(), float(self.config.move_reward), False, truncated, info
+
+
+def register() -> None:
+    """Register the env as ``grasp_rl/GraspSearch-v0`` (idempotent)."""
+    if "grasp_rl/GraspSearch-v0" not in gym.registry:
+        gym.register(id="grasp_rl/GraspSearch-v0", entry_point="grasp_rl.env.search_env:make_env")
+
+
+def make_env(obj: GraspObject | str = "mug", **kwargs: Any) -> GraspSearchEnv:
+    """Entry point of the registered env: an object or a built-in name / mesh path."""
+    if isinstance(obj, str):
+        from grasp_rl.objects import load_object
+
+        obj = load_object(obj)
+    return GraspSearchEnv(obj, **kwargs)

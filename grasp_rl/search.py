@@ -1,0 +1,49 @@
+"""Brute-force baseline: try the grasp at every collision-free cell, in a fixed order."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from grasp_rl.evaluation import Evaluation, GraspCollector, GraspEvaluator
+
+
+@dataclass
+class BruteForceResult:
+    grasp_trials: int
+    """Cells whose grasp was tried (each collision-free cell once)."""
+    collision_free_cells: int
+    """Collision-free cells met so far (the trials when the pass finished)."""
+    completed: bool
+    """True when every cell of the lattice was visited within the budget."""
+
+
+def brute_force(
+    evaluator: GraspEvaluator,
+    collector: GraspCollector,
+    *,
+    budget: int | None = None,
+    on_trial: Callable[[int, Evaluation, bool], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> BruteForceResult:
+    """Evaluate the grasp at every collision-free cell of `evaluator.grid` in the grid's fixed
+    order until `budget` grasp trials are spent (None: no limit).
+
+    `on_trial(trial, evaluation, new)` is called after each trial; `should_stop()` lets a
+    caller interrupt between trials. Colliding cells cost no trial: the collision check
+    rejects them before a grasp is tried, as the search env masks them.
+    """
+    trials = 0
+    for cell in evaluator.grid.cells():
+        if budget is not None and trials >= budget:
+            return BruteForceResult(trials, trials, completed=False)
+        if should_stop is not None and should_stop():
+            return BruteForceResult(trials, trials, completed=False)
+        if evaluator.collides(cell):
+            continue
+        trials += 1
+        evaluation = evaluator.evaluate(cell)
+        new = collector.record(evaluation, episode=0, trial=trials)
+        if on_trial is not None:
+            on_trial(trials, evaluation, new)
+    return BruteForceResult(trials, trials, completed=True)

@@ -1,0 +1,1 @@
+"""Training and benchmark runs and their run folders."""
