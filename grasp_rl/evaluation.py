@@ -64,6 +64,7 @@ class GraspEvaluator:
     collision_answers: int = 0
     _cache: dict[Cell, Evaluation] = field(default_factory=dict, repr=False)
     _collides: dict[Cell, bool] = field(default_factory=dict, repr=False)
+    _reaches: dict[Cell, bool] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         self.checker = HandCollisionChecker.for_object(self.obj)
@@ -77,6 +78,17 @@ class GraspEvaluator:
             self._collides[cell] = hit
         return hit
 
+    def reaches(self, cell: Cell) -> bool:
+        """True when the open hand at `cell` is free and its closing fingers can touch the
+        object (the grasp there is worth a physics run)."""
+        hit = self._reaches.get(cell)
+        if hit is None:
+            hit = not self.collides(cell) and self.checker.closing_sweep_hits(
+                self.grid.pose(cell), self.grid.spread(cell)
+            )
+            self._reaches[cell] = hit
+        return hit
+
     def cached(self, cell: Cell) -> Evaluation | None:
         return self._cache.get(cell)
 
@@ -88,9 +100,7 @@ class GraspEvaluator:
         if self.collides(cell):
             evaluation = self._without_physics(cell, "collision")
             self.collision_answers += 1
-        elif self.prescreen and not self.checker.closing_sweep_hits(
-            self.grid.pose(cell), self.grid.spread(cell)
-        ):
+        elif self.prescreen and not self.reaches(cell):
             evaluation = self._without_physics(cell, "prescreen")
             self.prescreen_answers += 1
         else:
@@ -154,17 +164,7 @@ class GraspEvaluator:
 
     def _physics(self, cell: Cell) -> Evaluation:
         outcome = self.executor.execute(self.grid.pose(cell), self.grid.spread(cell))
-        points = np.array([c.position for c in outcome.contacts]).reshape(-1, 3)
-        normals = np.array([c.normal for c in outcome.contacts]).reshape(-1, 3)
-        reward, info = grasp_reward(
-            points,
-            normals,
-            mu=self.obj.friction,
-            center=self.obj.com,
-            torque_scale=self.obj.torque_scale,
-            collision=outcome.collision,
-            config=self.reward_config,
-        )
+        reward, info = score_outcome(outcome, self.obj, self.reward_config)
         return Evaluation(
             cell,
             "physics",
@@ -175,6 +175,24 @@ class GraspEvaluator:
             outcome.n_contacts,
             outcome,
         )
+
+
+def score_outcome(
+    outcome: GraspOutcome, obj: GraspObject, config: RewardConfig | None = None
+) -> tuple[float, dict[str, Any]]:
+    """The method's reward of an executed grasp, from its contacts and the object's centre of
+    mass, torque scale and friction (see grasp_rl.reward for `info`)."""
+    points = np.array([c.position for c in outcome.contacts]).reshape(-1, 3)
+    normals = np.array([c.normal for c in outcome.contacts]).reshape(-1, 3)
+    return grasp_reward(
+        points,
+        normals,
+        mu=obj.friction,
+        center=obj.com,
+        torque_scale=obj.torque_scale,
+        collision=outcome.collision,
+        config=config,
+    )
 
 
 def _terms(info: dict) -> dict[str, float]:

@@ -82,3 +82,36 @@ def start_candidates(grid: Grid, cell: Cell, reach: int = 6) -> list[Cell]:
             if grid.contains(candidate):
                 out.append(candidate)
     return out
+
+
+def approach_path(grid: Grid, cell: Cell, steps: int = 40) -> list[Cell]:
+    """`cell` and the cells ahead of it along the palm's closing direction, nearest first."""
+    ahead = np.rint(approach_axis(grid, cell)).astype(int)
+    out = []
+    for n in range(steps + 1):
+        i, j, k = np.array(cell[:3]) + n * ahead
+        candidate = (int(i), int(j), int(k), *cell[3:])
+        if not grid.contains(candidate):
+            break
+        out.append(candidate)
+    return out
+
+
+def approach_lines(grid: Grid, bounds: np.ndarray, cell: Cell) -> list[Cell]:
+    """Cells on every lattice line parallel to the approach of `cell` whose lateral offset
+    lies within the object's bounding box: the palm faces the object from the same side,
+    anywhere over its silhouette, at any depth from `cell` inward."""
+    bounds = np.asarray(bounds, dtype=float)
+    ahead = np.rint(approach_axis(grid, cell)).astype(int)
+    lateral = [a for a in range(3) if ahead[a] == 0]
+    step = grid.config.position_step
+    lo = np.ceil(bounds[0] / step - 1e-9).astype(int)
+    hi = np.floor(bounds[1] / step + 1e-9).astype(int)
+    ranges = [range(lo[a], hi[a] + 1) for a in lateral]
+    out = []
+    for u in ranges[0]:
+        for v in ranges[1]:
+            origin = list(cell)
+            origin[lateral[0]], origin[lateral[1]] = u, v
+            out.extend(approach_path(grid, tuple(origin)))
+    return out

@@ -9,7 +9,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from grasp_rl.env.approach import APPROACH_RPY_DEG, approach_cell, start_candidates
+from grasp_rl.env.approach import (
+    APPROACH_RPY_DEG,
+    approach_cell,
+    approach_lines,
+    start_candidates,
+)
 from grasp_rl.errors import ConfigError
 from grasp_rl.evaluation import Evaluation, GraspCollector, GraspEvaluator
 from grasp_rl.graspset import GraspSet
@@ -36,6 +41,10 @@ class EnvConfig:
     """Reward of every move that is not a grasp."""
     prescreen: bool = True
     """Answer grasps whose closing fingers cannot reach the object without physics."""
+    reachable_only: bool = True
+    """Keep the hand where its closing fingers can touch the object: moves to cells from
+    which they cannot are masked like collisions (the search spends no trial on poses that
+    can only miss), and episodes start at the first such cell along the approach."""
 
     def __post_init__(self) -> None:
         unknown = [a for a in self.actions if a not in ALL_ACTIONS]
@@ -75,8 +84,9 @@ class GraspSearchEnv(gym.Env):
     | 14 | grasp | close the hand here (terminal) |
 
     A move that would leave the workspace or put the open hand into the object or the table
-    is masked: ``info["action_mask"]`` and ``action_masks()`` give the int8 mask. A masked
-    action leaves the state unchanged (``info["invalid_action"] = True``).
+    (with ``config.reachable_only``, also one to a pose from which the closing fingers cannot
+    touch the object) is masked: ``info["action_mask"]`` and ``action_masks()`` give the int8
+    mask. A masked action leaves the state unchanged (``info["invalid_action"] = True``).
 
     ## Reward
     Moves: ``config.move_reward`` (0). Grasp: the method's reward (grasp_rl.reward): -100 for
@@ -84,8 +94,10 @@ class GraspSearchEnv(gym.Env):
 
     ## Episode
     Starts at an approach pose (grasp_rl.env.approach) from a side drawn from
-    ``config.approach_directions``, or at ``options["start_cell"]``; ends after the grasp
-    (terminated) or after ``config.max_steps`` moves (truncated).
+    ``config.approach_directions`` (with ``config.reachable_only``: the first cell along the
+    approach from which the closing fingers can touch the object), or at
+    ``options["start_cell"]``; ends after the grasp (terminated) or after
+    ``config.max_steps`` moves (truncated).
 
     ## Counters
     ``grasp_trials`` (grasps the agent chose), ``evaluator.physics_evaluations`` (those that
@@ -142,7 +154,7 @@ class GraspSearchEnv(gym.Env):
         )
         self.observation_space = spaces.MultiDiscrete(hi - lo + 1, start=lo, dtype=np.int64)
         self._masks: dict[Cell, np.ndarray] = {}
-        self._starts: dict[str, Cell] = {}
+        self._starts: dict[str, list[Cell]] = {}
         self.cell: Cell | None = None
         self.tried = False
         self.steps = 0
@@ -170,9 +182,14 @@ class GraspSearchEnv(gym.Env):
                     mask[index] = 1
                     continue
                 target = self.grid.move(cell, action)
-                mask[index] = target is not None and not self.evaluator.collides(target)
+                mask[index] = target is not None and self._allowed(target)
             self._masks[cell] = mask
         return mask
+
+    def _allowed(self, cell: Cell) -> bool:
+        if self.config.reachable_only:
+            return self.evaluator.reaches(cell)
+        return not self.evaluator.collides(cell)
 
     def action_masks(self) -> np.ndarray:
         """The mask of the current state (all zeros once the grasp was tried)."""
@@ -181,22 +198,33 @@ class GraspSearchEnv(gym.Env):
         return self.mask(self.cell).copy()
 
     # -- episode ---------------------------------------------------------------------------
-    def start_cell(self, direction: str) -> Cell:
-        """The approach cell from `direction`, backed off until the open hand is free."""
-        cell = self._starts.get(direction)
-        if cell is None:
+    def start_cells(self, direction: str) -> list[Cell]:
+        """Where episodes from `direction` may start (cached; empty when nowhere).
+
+        With ``reachable_only``: every allowed cell, at every spread level, on the lattice
+        lines along the approach that cross the object's silhouette, so that episodes begin
+        both with the fingertips at the object's face and with the open hand already around
+        a part of it. Otherwise: the approach cell through the middle of the object at
+        ``start_spread``, backed off or raised until the open hand is free.
+        """
+        cells = self._starts.get(direction)
+        if cells is None:
             cell = approach_cell(
                 self.grid, self.bounds, direction, self.config.standoff, self.config.start_spread
             )
-            free = [c for c in start_candidates(self.grid, cell) if not self.evaluator.collides(c)]
-            if not free:
-                raise ConfigError(
-                    f"no collision-free start pose from {direction!r}: increase env.standoff "
-                    "or grid.workspace_margin"
-                )
-            cell = free[0]
-            self._starts[direction] = cell
-        return cell
+            if self.config.reachable_only:
+                line = approach_lines(self.grid, self.bounds, cell)
+                cells = [
+                    (*c[:6], spread)
+                    for c in line
+                    for spread in range(self.grid.n_spreads)
+                    if self._allowed((*c[:6], spread))
+                ]
+            else:
+                free = [c for c in start_candidates(self.grid, cell) if self._allowed(c)]
+                cells = free[:1]
+            self._starts[direction] = cells
+        return cells
 
     def _obs(self) -> np.ndarray:
         assert self.cell is not None
@@ -216,9 +244,16 @@ class GraspSearchEnv(gym.Env):
                 raise ValueError(f"start cell {cell} is outside the workspace")
             direction = "given"
         else:
-            directions = self.config.approach_directions
+            directions = [d for d in self.config.approach_directions if self.start_cells(d)]
+            if not directions:
+                raise ConfigError(
+                    "no start pose from any approach direction: every pose on the approach "
+                    "lines collides (or cannot reach the object); check env.standoff, "
+                    "grid.workspace_margin and env.approach_directions"
+                )
             direction = directions[int(self.np_random.integers(len(directions)))]
-            cell = self.start_cell(direction)
+            starts = self.start_cells(direction)
+            cell = starts[int(self.np_random.integers(len(starts)))]
         self.cell = cell
         self.tried = False
         self.steps = 0

@@ -355,6 +355,7 @@ class BruteForceRun(_RunBase):
                 self.evaluator,
                 self.collector,
                 budget=self.config.budget,
+                reachable_only=self.config.env.reachable_only,
                 on_trial=on_trial,
                 should_stop=lambda: stop.requested,
             )
