@@ -99,7 +99,7 @@ def test_ctrl_c_saves_and_resumes(small_run, tmp_path):
     target = tmp_path / "interrupted"
 
     def interrupt(training_run, record):
-        if record["episode"] == 20:
+        if record.episode == 20:
             os.kill(os.getpid(), signal.SIGINT)
 
     target.mkdir()

@@ -18,14 +18,14 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from grasp_rl.agents import TDLambdaAgent, load_state, save_state
+from grasp_rl.agents import CutoffEvent, TDLambdaAgent, load_state, save_state
 from grasp_rl.atomic import atomic_write
 from grasp_rl.configio import load_toml, save_toml
 from grasp_rl.env import GraspSearchEnv
 from grasp_rl.errors import RunDirError
-from grasp_rl.evaluation import GraspCollector, GraspEvaluator
+from grasp_rl.evaluation import Evaluation, GraspCollector, GraspEvaluator
 from grasp_rl.graspset import GraspSet, export_grasp_set, load_h5, n_distinct
-from grasp_rl.grid import Grid
+from grasp_rl.grid import Cell, Grid
 from grasp_rl.objects import load_object
 from grasp_rl.objects.model import GraspObject
 from grasp_rl.search import brute_force
@@ -72,7 +72,28 @@ def deferred_interrupt() -> Iterator[Interrupt]:
         signal.signal(signal.SIGINT, previous)
 
 
-EpisodeHook = Callable[["TrainingRun", dict[str, Any]], None]
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """What one training episode did, handed to `on_episode` hooks (e.g. the Rerun log)."""
+
+    episode: int
+    """1-based index over the whole run."""
+    path: tuple[Cell, ...]
+    """The cells the hand visited, from the start cell to the last one."""
+    episode_return: float
+    new_grasp: bool
+    """The grasp at the end was stable and not found before."""
+    evaluation: Evaluation | None
+    """The grasp trial at the end of the episode (None when it ended without a grasp)."""
+    trial: int | None
+    """Index of that grasp trial over the run."""
+    epsilon: float
+    """Exploration rate of the episode."""
+    cutoff: CutoffEvent | None
+    """The grasp action the value cutoff removed in this episode, if any."""
+
+
+EpisodeHook = Callable[["TrainingRun", EpisodeRecord], None]
 
 
 @dataclass
@@ -160,19 +181,19 @@ class TrainingRun(_RunBase):
         return self.env.grasp_set
 
     # -- the loop ----------------------------------------------------------------------
-    def run_episode(self) -> dict[str, Any]:
+    def run_episode(self) -> EpisodeRecord:
         env, agent = self.env, self.agent
         seed = self.config.seed if self.episodes_done == 0 else None
         _, info = env.reset(seed=seed)
+        path = [env.cell]
         action = agent.begin_episode(env.cell, info["action_mask"])
-        episode_return, steps, found = 0.0, 0, False
+        episode_return, found, cutoff = 0.0, False, None
         while action is not None:
             _, reward, terminated, truncated, info = env.step(action)
             episode_return += reward
-            steps += 1
             if terminated:
                 agent.step(reward, None, None, True)
-                found = bool(info["new_grasp"])
+                found, cutoff = bool(info["new_grasp"]), agent.last_cutoff
                 self.curve.add(
                     env.grasp_trials,
                     env.evaluator.physics_evaluations,
@@ -180,20 +201,24 @@ class TrainingRun(_RunBase):
                     env.episodes,
                 )
                 break
+            if env.cell != path[-1]:
+                path.append(env.cell)
             action = agent.step(reward, env.cell, info["action_mask"], False)
             if truncated and action is not None:
                 agent.end_episode()
                 break
         self.episodes_done += 1
-        return {
-            "episode": self.episodes_done,
-            "return": episode_return,
-            "steps": steps,
-            "new_grasp": found,
-            "evaluation": env.last_evaluation,
-            "epsilon": agent.epsilon,
-            "cutoff": agent.last_cutoff,
-        }
+        grasped = env.last_evaluation is not None
+        return EpisodeRecord(
+            episode=self.episodes_done,
+            path=tuple(path),
+            episode_return=episode_return,
+            new_grasp=found,
+            evaluation=env.last_evaluation,
+            trial=env.grasp_trials if grasped else None,
+            epsilon=agent.epsilon,
+            cutoff=cutoff,
+        )
 
     def _done(self) -> bool:
         if self.episodes_done >= self.config.episodes:
