@@ -14,6 +14,7 @@ import numpy as np
 from grasp_rl.errors import ConfigError
 from grasp_rl.grid import Cell, Grid
 from grasp_rl.hand import constants as hand
+from grasp_rl.pose import pose_matrix
 
 #: How far the open hand reaches out of the palm along its +z axis (knuckle height, proximal
 #: link, bent distal link, plus the finger's thickness), metres.
@@ -61,6 +62,10 @@ def approach_cell(
     return grid.canonical((*map(int, ijk), *angles, spread))
 
 
+#: How far the fingers stand from the palm centre (F3's knuckle, and F1/F2's at spread 0).
+FINGER_OFFSET = hand.F3_PROXIMAL_AXIS[1]
+
+
 def approach_axis(grid: Grid, cell: Cell) -> np.ndarray:
     """(3,) the palm's closing direction in the object frame."""
     return grid.rotation(cell)[:, 2]
@@ -97,11 +102,12 @@ def approach_path(grid: Grid, cell: Cell, steps: int = 40) -> list[Cell]:
     return out
 
 
-def approach_lines(grid: Grid, bounds: np.ndarray, cell: Cell) -> list[Cell]:
-    """Cells on every lattice line parallel to the approach of `cell` whose lateral offset
-    lies within the object's bounding box: the palm faces the object from the same side,
-    anywhere over its silhouette, at any depth from `cell` inward."""
-    bounds = np.asarray(bounds, dtype=float)
+def approach_lines(grid: Grid, bounds: np.ndarray, cell: Cell) -> list[list[Cell]]:
+    """Every lattice line (far to near) parallel to the approach of `cell` whose lateral offset
+    lies within the object's bounding box widened by the fingers' offset from the palm
+    centre: the palm faces the object from the same side, with the palm or a finger over its
+    silhouette, at any depth from `cell` inward."""
+    bounds = np.asarray(bounds, dtype=float) + np.array([[-1.0], [1.0]]) * FINGER_OFFSET
     ahead = np.rint(approach_axis(grid, cell)).astype(int)
     lateral = [a for a in range(3) if ahead[a] == 0]
     step = grid.config.position_step
@@ -113,5 +119,20 @@ def approach_lines(grid: Grid, bounds: np.ndarray, cell: Cell) -> list[Cell]:
         for v in ranges[1]:
             origin = list(cell)
             origin[lateral[0]], origin[lateral[1]] = u, v
-            out.extend(approach_path(grid, tuple(origin)))
+            out.append(approach_path(grid, tuple(origin)))
+    return out
+
+
+def rolled_about_approach(grid: Grid, cell: Cell) -> list[Cell]:
+    """`cell` turned about the palm's own z axis by every multiple of the angle step: the
+    same approach with F3 on every side."""
+    step = math.radians(grid.config.angle_step_deg)
+    out = []
+    for k in range(grid.n_angles):
+        transform = grid.pose(cell)
+        turn = pose_matrix(np.zeros(3), [0.0, 0.0, k * step])
+        turned = grid.nearest(transform @ turn, grid.spread(cell))
+        turned = (*cell[:3], *turned[3:6], cell[6])
+        if turned not in out:
+            out.append(turned)
     return out

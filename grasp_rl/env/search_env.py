@@ -13,6 +13,7 @@ from grasp_rl.env.approach import (
     APPROACH_RPY_DEG,
     approach_cell,
     approach_lines,
+    rolled_about_approach,
     start_candidates,
 )
 from grasp_rl.errors import ConfigError
@@ -201,11 +202,12 @@ class GraspSearchEnv(gym.Env):
     def start_cells(self, direction: str) -> list[Cell]:
         """Where episodes from `direction` may start (cached; empty when nowhere).
 
-        With ``reachable_only``: every allowed cell, at every spread level, on the lattice
-        lines along the approach that cross the object's silhouette, so that episodes begin
-        both with the fingertips at the object's face and with the open hand already around
-        a part of it. Otherwise: the approach cell through the middle of the object at
-        ``start_spread``, backed off or raised until the open hand is free.
+        With ``reachable_only``: on every lattice line along the approach that crosses the
+        object's silhouette (widened by the fingers' offset), at every spread level and every
+        turn of the hand about its approach axis, the first allowed cell coming from afar:
+        where an approaching hand could first close its fingers on the object. Otherwise: the
+        approach cell through the middle of the object at ``start_spread``, backed off or
+        raised until the open hand is free.
         """
         cells = self._starts.get(direction)
         if cells is None:
@@ -213,13 +215,13 @@ class GraspSearchEnv(gym.Env):
                 self.grid, self.bounds, direction, self.config.standoff, self.config.start_spread
             )
             if self.config.reachable_only:
-                line = approach_lines(self.grid, self.bounds, cell)
-                cells = [
-                    (*c[:6], spread)
-                    for c in line
-                    for spread in range(self.grid.n_spreads)
-                    if self._allowed((*c[:6], spread))
-                ]
+                cells = []
+                for rolled in rolled_about_approach(self.grid, cell):
+                    for line in approach_lines(self.grid, self.bounds, rolled):
+                        for spread in range(self.grid.n_spreads):
+                            first = next((c for c in line if self._allowed((*c[:6], spread))), None)
+                            if first is not None:
+                                cells.append((*first[:6], spread))
             else:
                 free = [c for c in start_candidates(self.grid, cell) if self._allowed(c)]
                 cells = free[:1]
