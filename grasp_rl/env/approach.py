@@ -106,7 +106,7 @@ def approach_lines(grid: Grid, bounds: np.ndarray, cell: Cell) -> list[list[Cell
     """Every lattice line (far to near) parallel to the approach of `cell` whose lateral offset
     lies within the object's bounding box widened by the fingers' offset from the palm
     centre: the palm faces the object from the same side, with the palm or a finger over its
-    silhouette, at any depth from `cell` inward."""
+    silhouette, at any depth from `cell` inward. Lines nearest the box's centre come first."""
     bounds = np.asarray(bounds, dtype=float) + np.array([[-1.0], [1.0]]) * FINGER_OFFSET
     ahead = np.rint(approach_axis(grid, cell)).astype(int)
     lateral = [a for a in range(3) if ahead[a] == 0]
@@ -114,12 +114,16 @@ def approach_lines(grid: Grid, bounds: np.ndarray, cell: Cell) -> list[list[Cell
     lo = np.ceil(bounds[0] / step - 1e-9).astype(int)
     hi = np.floor(bounds[1] / step + 1e-9).astype(int)
     ranges = [range(lo[a], hi[a] + 1) for a in lateral]
+    centre = bounds.mean(axis=0) / step
+    offsets = sorted(
+        ((u, v) for u in ranges[0] for v in ranges[1]),
+        key=lambda uv: (uv[0] - centre[lateral[0]]) ** 2 + (uv[1] - centre[lateral[1]]) ** 2,
+    )
     out = []
-    for u in ranges[0]:
-        for v in ranges[1]:
-            origin = list(cell)
-            origin[lateral[0]], origin[lateral[1]] = u, v
-            out.append(approach_path(grid, tuple(origin)))
+    for u, v in offsets:
+        origin = list(cell)
+        origin[lateral[0]], origin[lateral[1]] = u, v
+        out.append(approach_path(grid, tuple(origin)))
     return out
 
 

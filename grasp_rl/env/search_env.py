@@ -36,7 +36,7 @@ class EnvConfig:
     """Distance of the start pose beyond the object's bounding box, metres."""
     start_spread: int = 0
     """Index into grid.spread_levels_deg of the spread at the start."""
-    max_steps: int = 25
+    max_steps: int = 15
     """Moves per episode before it is cut off (truncated)."""
     move_reward: float = 0.0
     """Reward of every move that is not a grasp."""
@@ -202,10 +202,12 @@ class GraspSearchEnv(gym.Env):
     def start_cells(self, direction: str) -> list[Cell]:
         """Where episodes from `direction` may start (cached; empty when nowhere).
 
-        With ``reachable_only``: on every lattice line along the approach that crosses the
-        object's silhouette (widened by the fingers' offset), at every spread level and every
-        turn of the hand about its approach axis, the first allowed cell coming from afar:
-        where an approaching hand could first close its fingers on the object. Otherwise: the
+        With ``reachable_only``: for every spread level and every turn of the hand about its
+        approach axis, the first allowed cell coming from afar on the lattice line along the
+        approach nearest the object's centre that has one (lines over the object's
+        silhouette, widened by the fingers' offset): where an approaching hand could first
+        close its fingers on the object. A few fixed starts let the agent learn from
+        repeated episodes, as in the method. Otherwise: the
         approach cell through the middle of the object at ``start_spread``, backed off or
         raised until the open hand is free.
         """
@@ -217,11 +219,18 @@ class GraspSearchEnv(gym.Env):
             if self.config.reachable_only:
                 cells = []
                 for rolled in rolled_about_approach(self.grid, cell):
-                    for line in approach_lines(self.grid, self.bounds, rolled):
-                        for spread in range(self.grid.n_spreads):
-                            first = next((c for c in line if self._allowed((*c[:6], spread))), None)
-                            if first is not None:
-                                cells.append((*first[:6], spread))
+                    for spread in range(self.grid.n_spreads):
+                        first = next(
+                            (
+                                (*c[:6], spread)
+                                for line in approach_lines(self.grid, self.bounds, rolled)
+                                for c in line
+                                if self._allowed((*c[:6], spread))
+                            ),
+                            None,
+                        )
+                        if first is not None:
+                            cells.append(first)
             else:
                 free = [c for c in start_candidates(self.grid, cell) if self._allowed(c)]
                 cells = free[:1]
