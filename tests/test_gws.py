@@ -326,3 +326,57 @@ GOOD = {"mu": 0.5, "center": ORIGIN, "torque_scale": 1.0}
 def test_bad_input_raises(points, normals, overrides, message):
     with pytest.raises(ValueError, match=message):
         grasp_quality(points, normals, **{**GOOD, **overrides})
+
+
+# The contacts of a real power grasp on the 7 cm cylinder (grasp_rl.executor): MuJoCo reports
+# them in near-duplicate pairs, and the wrenches make Qhull's default merging fail with a
+# topology error on this solid set. The quality must not read that failure as "no closure".
+POWER_GRASP_POINTS = [
+    [-0.034994198835911025, -4.3546799175855044e-07, 0.046755985850137134],
+    [-0.034978234757982375, -1.6337906534579234e-06, 0.021755816620607923],
+    [-0.03478757659339257, 0.0034273054397403143, 0.021769196793716278],
+    [-0.034803540671321215, 0.0034285037624020125, 0.046769366023245496],
+    [0.03479354152519872, -0.0034276022969646006, 0.045348907338558786],
+    [0.03480540581675814, -0.0034285400818782684, 0.023348748012077862],
+    [-0.03481950469448909, 0.003429702080953166, 0.07176944949598249],
+    [0.03479252393538318, -0.003427446597094762, 0.09534931393786501],
+    [0.03480436068168346, -0.0034284050837235566, 0.07334915709357943],
+    [0.03496771282398758, -5.306697120024075e-07, 0.0703622468568842],
+    [0.03498373998981328, -2.672495783545138e-07, 0.04836211260119316],
+]
+POWER_GRASP_NORMALS = [
+    [0.9987954377018592, -0.049068050969536134, -1.6348579921980472e-13],
+    [0.9987954377018592, -0.049068050969532234, 1.0790070554467099e-14],
+    [0.9987954377018592, -0.049068050969535135, 1.0094455359690414e-14],
+    [0.9987954377018591, -0.04906805096953639, -2.7626618142366855e-14],
+    [-0.989176553628504, 0.14673018009813993, -3.366198972739653e-14],
+    [-0.989176553628504, 0.1467301800981401, 3.182010134245153e-16],
+    [0.9987954377018595, -0.049068050969530534, 1.0179595502933758e-13],
+    [-0.9891765536285042, 0.14673018009813985, -2.1867757584537773e-14],
+    [-0.9891765536285041, 0.1467301800981395, 2.0068639337525077e-14],
+    [-0.9987954377018594, 0.049068050969535044, 4.111391844828038e-14],
+    [-0.9987954377018593, 0.0490680509695322, -5.9589282422991236e-15],
+]
+
+
+def test_near_duplicate_contacts_of_a_real_grasp_keep_their_closure():
+    from scipy.optimize import linprog
+
+    from grasp_rl.gws.cones import contact_wrenches
+
+    options = dict(mu=0.8, center=[0.0, 0.0, 0.06], torque_scale=0.06946221920432279)
+    quality = grasp_quality(POWER_GRASP_POINTS, POWER_GRASP_NORMALS, **options)
+    assert quality.force_closure and quality.epsilon > 0.25 and quality.volume > 0.0
+    # Independent of the hull: the support bound, and small wrenches inside by an LP.
+    wrenches = contact_wrenches(POWER_GRASP_POINTS, POWER_GRASP_NORMALS, **options).reshape(-1, 6)
+    rng = np.random.default_rng(0)
+    directions = rng.normal(size=(4000, 6))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    assert quality.epsilon <= (directions @ wrenches.T).max(axis=1).min() + 1e-12
+    for u in directions[:10]:
+        target = 0.999 * quality.epsilon * u
+        a_eq = np.vstack([wrenches.T, np.ones(len(wrenches))])
+        result = linprog(
+            np.zeros(len(wrenches)), A_eq=a_eq, b_eq=np.r_[target, 1.0], method="highs"
+        )
+        assert result.status == 0

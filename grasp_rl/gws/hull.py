@@ -72,9 +72,8 @@ def hull_measure(points: npt.ArrayLike) -> HullMeasure:
     empty = HullMeasure(0.0, 0.0, None, 0)
     if p.shape[0] <= dim or affine_rank(p) < dim:
         return empty
-    try:
-        hull = ConvexHull(p)
-    except QhullError:
+    hull = _hull(p)
+    if hull is None:
         return empty
     # Rows of `equations` are (unit outward normal, offset) with normal . x + offset <= 0 inside,
     # so the distance from the origin to facet j is -offset_j.
@@ -85,6 +84,22 @@ def hull_measure(points: npt.ArrayLike) -> HullMeasure:
         return HullMeasure(0.0, float(hull.volume), None, len(hull.vertices))
     normal = hull.equations[nearest, :-1].copy()
     return HullMeasure(float(distance[nearest]), float(hull.volume), normal, len(hull.vertices))
+
+
+def _hull(points: np.ndarray) -> ConvexHull | None:
+    """Qhull's hull of full-rank points, or None when Qhull fails every way.
+
+    Contacts come in near-duplicate clusters (MuJoCo reports several points per touching
+    patch), and their wrenches can make Qhull's default merging stop with a topology error
+    ("wide merge due to dupridge") on a perfectly solid set. Allowing wide merges (Q12)
+    keeps the exact points; joggling them by round-off (QJ) is the last resort.
+    """
+    for options in (None, "Q12", "QJ"):
+        try:
+            return ConvexHull(points, qhull_options=options)
+        except QhullError:
+            continue
+    return None
 
 
 def extreme_points(points: npt.ArrayLike) -> np.ndarray:
