@@ -45,6 +45,7 @@ def test_user_cylinder_grasps_like_the_builtin(tmp_path, suffix):
     # format may change; the links that touch may not.
     assert {c.link for c in a.contacts} == {c.link for c in b.contacts}
     assert ia["outcome"] == ib["outcome"] == "closure"
-    assert ia["epsilon"] == pytest.approx(ib["epsilon"], abs=0.03)
+    # The L1 GWS grows with the number of contact points, which follows the triangulation.
+    assert ia["epsilon"] == pytest.approx(ib["epsilon"], rel=0.25)
     for joint, angle in a.joint_positions.items():
         assert b.joint_positions[joint] == pytest.approx(angle, abs=math.radians(2))
