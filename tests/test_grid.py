@@ -80,8 +80,8 @@ def test_moves_are_invertible_and_leave_no_workspace():
 
 
 def test_pose_and_nearest_round_trip():
-    g = grid(angle_step_deg=45.0)
-    for cell in list(g.cells())[::997]:
+    g = grid(angle_step_deg=45.0, workspace_margin=0.02)
+    for cell in list(g.cells())[::97]:
         transform = g.pose(cell)
         assert is_rigid(transform)
         assert g.nearest(transform, g.spread(cell)) == cell
