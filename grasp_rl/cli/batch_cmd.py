@@ -1,0 +1,122 @@
+"""`grasp-rl batch`: grasp sets for many objects and seeds, one training run each, on Ray."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from grasp_rl.cli.app import app
+from grasp_rl.cli.train_cmd import AGENTS, EXIT_INTERRUPTED, resolve_config
+from grasp_rl.errors import ConfigError
+
+EXIT_FAILED_TASKS = 1
+
+
+@app.command()
+def batch(
+    objects: Annotated[
+        list[str],
+        typer.Argument(
+            help="Built-in names, mesh files, or folders of meshes (.stl .obj .ply .glb ...).",
+            show_default=False,
+        ),
+    ],
+    out: Annotated[Path, typer.Option(help="Dataset folder (created, or continued).")],
+    seeds: Annotated[int, typer.Option(help="Seeds per object: SEED .. SEED+N-1.")] = 1,
+    seed: Annotated[int | None, typer.Option(help="First seed (default 0).")] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            help="Local Ray: CPUs to start it with (default: all). "
+            "Cluster: most tasks at once (default: the cluster's CPUs)."
+        ),
+    ] = None,
+    address: Annotated[
+        str | None,
+        typer.Option(
+            envvar="RAY_ADDRESS",
+            help="Ray cluster to run on (e.g. 10.0.0.1:6379 or auto); default: a local Ray.",
+        ),
+    ] = None,
+    task_memory: Annotated[
+        float | None,
+        typer.Option("--task-memory", help="MB of memory each task asks Ray for (default 512)."),
+    ] = None,
+    episodes: Annotated[int | None, typer.Option(help="Episodes per run (default 1500).")] = None,
+    agent: Annotated[str, typer.Option(help=f"Learner: {', '.join(AGENTS)}.")] = "td-lambda",
+    no_cutoff: Annotated[
+        bool, typer.Option("--no-cutoff", help="Turn the value cutoff off.")
+    ] = False,
+    config: Annotated[
+        Path | None,
+        typer.Option("--config", help="TOML file with settings (as config.toml of a run)."),
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+) -> None:
+    """Train on every object with every seed, one Ray task each, into one dataset folder.
+
+    Writes OUT/grasps/OBJECT-sSEED.h5 (mesh beside it), OUT/runs/OBJECT-sSEED/ (the run
+    folder), OUT/index.json (object, seed, grasps, trials, time, status, error per task;
+    rewritten after every task) and OUT/summary.json. A failing object is recorded as failed
+    and the others go on; the exit code is then 1. Rerunning the command skips the finished
+    tasks and retries the failed ones. Ctrl-C keeps every finished task (exit code 130).
+    """
+    from grasp_rl.batch import (
+        DEFAULT_TASK_MEMORY_MB,
+        Dataset,
+        expand_objects,
+        import_ray,
+        plan_tasks,
+        ray_session,
+        run_batch,
+    )
+
+    import_ray()  # say how to install Ray before anything else
+    if agent not in AGENTS:
+        raise ConfigError(f"unknown agent {agent!r}; known: {', '.join(AGENTS)}")
+    for flag, value in (("--seeds", seeds), ("--workers", workers)):
+        if value is not None and value < 1:
+            raise ConfigError(f"{flag} must be >= 1, got {value}")
+    if task_memory is not None and not task_memory > 0:
+        raise ConfigError(f"--task-memory must be > 0 MB, got {task_memory}")
+    overrides: dict[str, Any] = {"method": "td-lambda"}
+    if episodes is not None:
+        overrides["episodes"] = episodes
+    if seed is not None:
+        overrides["seed"] = seed
+    if no_cutoff:
+        overrides["agent"] = {"cutoff": False}
+    base = resolve_config(config, overrides)
+    tasks = plan_tasks(expand_objects(objects), base, seeds)
+    dataset = Dataset.open(out, base)
+    # Start Ray only when there is something to run.
+    todo = any(not dataset.is_done(task) for task in tasks)
+    with ray_session(workers, address) if todo else contextlib.nullcontext(1) as slots:
+        report = run_batch(
+            tasks,
+            dataset,
+            slots=slots,
+            task_memory_mb=task_memory or DEFAULT_TASK_MEMORY_MB,
+            progress=not quiet,
+        )
+    state = "interrupted" if report.interrupted else "done"
+    print(
+        f"{state}: {report.ok} tasks ok, {report.failed} failed, {report.skipped} done before, "
+        f"{report.tasks - report.skipped - report.ran} not run; {report.grasps} grasps in "
+        f"{report.tasks} tasks; {report.wall_time_s:.1f} s"
+    )
+    print(f"dataset: {out}")
+    for key, error in report.failures.items():
+        print(f"failed: {key}: {error}", file=sys.stderr)
+    if report.interrupted:
+        print(
+            f"continue with the same command (it skips the {report.ok + report.skipped} "
+            "finished tasks)"
+        )
+        raise typer.Exit(EXIT_INTERRUPTED)
+    if report.failed:
+        raise typer.Exit(EXIT_FAILED_TASKS)
