@@ -44,12 +44,13 @@ def load() -> str:
     return f"load average {one:.2f} {five:.2f} {fifteen:.2f}"
 
 
-def direct(tasks) -> float:
-    started = time.perf_counter()
+def direct(tasks) -> tuple[float, float]:
+    """Wall and CPU seconds of the tasks run one after another in this process."""
+    started, cpu = time.perf_counter(), time.process_time()
     for task in tasks:
         result = run_task(task.spec())
         assert result.status == "ok", result.error
-    return time.perf_counter() - started
+    return time.perf_counter() - started, time.process_time() - cpu
 
 
 def on_ray(tasks, config: TrainConfig, workers: int, repeat: int) -> dict[str, Any]:
@@ -58,21 +59,24 @@ def on_ray(tasks, config: TrainConfig, workers: int, repeat: int) -> dict[str, A
     started = time.perf_counter()
     with ray_session(workers) as slots:
         init_s = time.perf_counter() - started
-        batches, in_task = [], []
+        runs = []
         for _ in range(repeat):
             with tempfile.TemporaryDirectory() as tmp:
                 dataset = Dataset.open(Path(tmp), config)
+                cpu = time.process_time()
                 report = run_batch(tasks, dataset, slots=slots, progress=False)
                 assert report.ok == len(tasks), report.failures
-                batches.append(report.wall_time_s)
-                in_task.append(sum(e["time_s"] for e in dataset.entries.values()))
+                entries = dataset.entries.values()
+                runs.append(
+                    {
+                        "batch_s": report.wall_time_s,
+                        "client_cpu_s": time.process_time() - cpu,
+                        "task_s": sum(e["time_s"] for e in entries),
+                        "task_cpu_s": sum(e["cpu_s"] for e in entries),
+                    }
+                )
         stopping = time.perf_counter()
-    return {
-        "init_s": init_s,
-        "batch_s": batches,
-        "sum_task_s": in_task,
-        "shutdown_s": time.perf_counter() - stopping,
-    }
+    return {"init_s": init_s, "runs": runs, "shutdown_s": time.perf_counter() - stopping}
 
 
 CHILD = """
@@ -123,29 +127,40 @@ def main() -> None:
     args = parser.parse_args()
     config = replace(TrainConfig(), episodes=args.episodes)
     tasks = plan_tasks(expand_objects([args.object]), config, args.tasks)
+    n = args.tasks
     print(
-        f"{args.tasks} tasks: {args.object}, {args.episodes} episodes each; "
+        f"{n} tasks: {args.object}, {args.episodes} episodes each; "
         f"{os.cpu_count()} cores; ray {ray.__version__}; best of {args.repeat}"
     )
     print(f"before: {load()}")
     plain = [direct(tasks) for _ in range(args.repeat)]
-    print(f"direct, one after another: {min(plain):.2f} s (runs: {seconds(plain)}); {load()}")
-    runs = {}
+    wall, cpu = min(w for w, _ in plain), min(c for _, c in plain)
+    print(
+        f"direct, one after another: {wall:.2f} s wall (runs: {seconds([w for w, _ in plain])}), "
+        f"{cpu:.2f} s CPU; {load()}"
+    )
+    best = {}
     for workers in (1, 2):
-        r = runs[workers] = on_ray(tasks, config, workers, args.repeat)
+        r = on_ray(tasks, config, workers, args.repeat)
+        runs = r["runs"]
+        best[workers] = b = min(runs, key=lambda x: x["batch_s"])
         print(
-            f"ray, {workers} worker(s): batch {min(r['batch_s']):.2f} s (runs: "
-            f"{seconds(r['batch_s'])}; inside the tasks: {seconds(r['sum_task_s'])}); "
+            f"ray, {workers} worker(s): batch {b['batch_s']:.2f} s wall (runs: "
+            f"{seconds([x['batch_s'] for x in runs])}; cold workers first), CPU inside the "
+            f"tasks {b['task_cpu_s']:.2f} s, client CPU {b['client_cpu_s']:.2f} s; "
             f"ray.init {r['init_s']:.2f} s, shutdown {r['shutdown_s']:.2f} s; {load()}"
         )
-    one, two = min(runs[1]["batch_s"]), min(runs[2]["batch_s"])
-    cold = runs[1]["batch_s"][0]
-    n = args.tasks
-    print(f"speed-up, 2 workers over 1: {one / two:.2f}x")
+        if workers == 1:
+            cold = runs[0]
+    one, two = best[1], best[2]
+    print(f"speed-up, 2 workers over 1 (wall): {one['batch_s'] / two['batch_s']:.2f}x")
+    extra_cpu, cold_cpu = (one["task_cpu_s"] - cpu) / n, (cold["task_cpu_s"] - cpu) / n
     print(
-        f"Ray overhead per task, 1 worker vs direct: best {(one - min(plain)) / n:+.2f} s, "
-        f"cold workers {(cold - min(plain)) / n:+.2f} s; outside the tasks (batch - time "
-        f"inside them): {(one - runs[1]['sum_task_s'][runs[1]['batch_s'].index(one)]) / n:+.2f} s"
+        f"Ray per task, 1 worker: wall {(one['batch_s'] - wall) / n:+.2f} s vs direct "
+        f"(cold workers {(cold['batch_s'] - wall) / n:+.2f} s); CPU in the worker "
+        f"{extra_cpu:+.2f} s vs direct (cold {cold_cpu:+.2f} s); client CPU "
+        f"{one['client_cpu_s'] / n:.2f} s; wall outside the tasks "
+        f"{(one['batch_s'] - one['task_s']) / n:+.2f} s"
     )
     print(f"after: {load()}")
     if args.memory:

@@ -1,7 +1,7 @@
 """The dataset folder a batch fills, and its index.
 
     DIR/config.toml          the settings every task shares (object and seed vary per task)
-    DIR/index.json           one entry per task: object, seed, grasps, trials, time, status, error
+    DIR/index.json           per task: object, seed, status, grasps, trials, time, error...
     DIR/summary.json         totals over the index
     DIR/grasps/<key>.h5      the grasp set of each finished task, its mesh <key>.obj beside it
     DIR/runs/<key>/          the task's run folder, as `grasp-rl train` writes it
@@ -41,6 +41,7 @@ ENTRY_FIELDS = (
     "episodes",
     "best_epsilon",
     "time_s",
+    "cpu_s",
     "peak_rss_mb",
     "error",
     "grasp_file",
@@ -159,6 +160,7 @@ class Dataset:
             "grasps": sum(e["grasps"] for e in ok),
             "trials": sum(e["trials"] for e in ok),
             "task_time_s": round(sum(e["time_s"] for e in entries), 3),
+            "task_cpu_s": round(sum(e["cpu_s"] for e in entries), 3),
             "failures": {
                 k: e["error"] for k, e in sorted(self.entries.items()) if e["status"] != OK
             },

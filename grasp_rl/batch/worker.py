@@ -62,6 +62,8 @@ class TaskResult:
     best_epsilon: float = 0.0
     time_s: float = 0.0
     """Wall time of the whole task: loading, training and export."""
+    cpu_s: float = 0.0
+    """CPU time the worker process spent meanwhile (all its threads)."""
     peak_rss_mb: float = 0.0
     """Peak resident memory of the worker process so far (covers this task and earlier ones)."""
     error: str = ""
@@ -108,7 +110,7 @@ def run_task(spec: TaskSpec, mesh: bytes | None = None) -> TaskResult:
 
     mesh: the contents of the mesh file for an object given as a file (None for a built-in).
     """
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     result = TaskResult(spec.key, spec.object, spec.source, spec.seed, FAILED)
     with tempfile.TemporaryDirectory(prefix="grasp-rl-task-") as tmp:
         work = Path(tmp).resolve()
@@ -136,5 +138,6 @@ def run_task(spec: TaskSpec, mesh: bytes | None = None) -> TaskResult:
             result.episodes = int(summary["episodes"])
             result.best_epsilon = float(summary["best_epsilon"])
     result.time_s = round(time.perf_counter() - started, 3)
+    result.cpu_s = round(time.process_time() - cpu_started, 3)
     result.peak_rss_mb = round(_peak_rss_mb(), 1)
     return result
