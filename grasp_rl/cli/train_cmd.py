@@ -49,9 +49,21 @@ def _start(config: TrainConfig, out: Path | None, *, quiet: bool) -> tuple[Any, 
     return cls(config, run_dir, obj=obj), run_dir
 
 
-def _finish(run: Any, *, quiet: bool) -> None:
-    result = run.run(progress=not quiet)
+def _finish(run: Any, *, quiet: bool, rerun: bool = False) -> None:
+    logger = None
+    if rerun:
+        from grasp_rl.viz.training_log import TrainingLogger
+
+        logger = TrainingLogger.for_run(run)
+        run.on_episode = logger.on_episode
+    try:
+        result = run.run(progress=not quiet)
+    finally:
+        if logger is not None:
+            logger.close()
     _print_summary(result.summary, result.run_dir, result.interrupted)
+    if logger is not None:
+        print(f"rerun log: {logger.path}")
     if result.interrupted:
         raise typer.Exit(EXIT_INTERRUPTED)
 
@@ -79,11 +91,15 @@ def train(
         typer.Option(help="Continue the run in this folder (optionally with --episodes)."),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    no_rerun: Annotated[
+        bool, typer.Option("--no-rerun", help="Do not write the Rerun log DIR/train.rrd.")
+    ] = False,
 ) -> None:
     """Learn grasps on an object with TD(lambda) and the automatic value cutoff.
 
-    Writes DIR/config.toml, summary.json, curve.csv, grasps.h5 (with the mesh beside it) and
-    checkpoint.npz. Ctrl-C saves and stops (exit code 130); --resume DIR continues.
+    Writes DIR/config.toml, summary.json, curve.csv, grasps.h5 (with the mesh beside it),
+    checkpoint.npz and the Rerun log train.rrd (a resumed run: train-resumed-N.rrd). Ctrl-C
+    saves and stops (exit code 130); --resume DIR continues.
     """
     if agent not in AGENTS:
         raise ConfigError(f"unknown agent {agent!r}; known: {', '.join(AGENTS)}")
@@ -113,7 +129,7 @@ def train(
                 file=sys.stderr,
             )
             raise typer.Exit(0)
-        _finish(run, quiet=quiet)
+        _finish(run, quiet=quiet, rerun=not no_rerun)
         return
     overrides: dict[str, Any] = {"method": "td-lambda"}
     if object_ is not None:
@@ -126,7 +142,7 @@ def train(
         overrides["agent"] = {"cutoff": False}
     cfg = resolve_config(config, overrides)
     run, _ = _start(cfg, out, quiet=quiet)
-    _finish(run, quiet=quiet)
+    _finish(run, quiet=quiet, rerun=not no_rerun)
 
 
 @app.command()
