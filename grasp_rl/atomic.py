@@ -35,8 +35,8 @@ def atomic_write(
         raise error(f"{path}: folder {folder} does not exist")
     try:
         fd, name = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as error:
-        raise error(f"{path}: cannot write in {folder}: {error.strerror}") from error
+    except OSError as exc:
+        raise error(f"{path}: cannot write in {folder}: {exc.strerror}") from exc
     os.close(fd)
     tmp = Path(name)
     try:

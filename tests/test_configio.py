@@ -88,3 +88,20 @@ def test_partial_nested_table_keeps_the_parent_defaults():
     assert from_dict(WithTunedDefault, {"inner": {"name": "x"}}) == WithTunedDefault(
         inner=Inner(rate=0.9, name="x")
     )
+
+
+def test_atomic_write_into_an_unwritable_place_is_a_user_error(tmp_path, monkeypatch):
+    from grasp_rl.atomic import atomic_write
+    from grasp_rl.errors import OutputError
+
+    with pytest.raises(OutputError, match="does not exist"):
+        with atomic_write(tmp_path / "missing" / "out.bin"):
+            pass
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr("grasp_rl.atomic.tempfile.mkstemp", refuse)
+    with pytest.raises(OutputError, match="cannot write in .*Permission denied"):
+        with atomic_write(tmp_path / "out.bin"):
+            pass

@@ -34,3 +34,7 @@ def main() -> None:
         app()
     except GraspRLError as exc:
         fail(str(exc))
+    except KeyboardInterrupt:
+        # Ctrl-C outside a command's own handling (e.g. while modules load): no traceback.
+        print("grasp-rl: interrupted", file=sys.stderr)
+        raise SystemExit(130) from None
