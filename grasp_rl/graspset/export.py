@@ -17,8 +17,9 @@ from grasp_rl.graspset.jsonio import save_json
 
 H5_SUFFIXES = (".h5", ".hdf5")
 JSON_SUFFIXES = (".json",)
-OBJ_DIGITS = 12
-"""Decimals of OBJ vertex coordinates: 1e-12 m, far below any length that matters here."""
+OBJ_DIGITS = 17
+"""Decimals of OBJ vertex coordinates: enough to give back the float64 object-frame mesh
+(grasp closing is sensitive to 1e-13 m, so re-simulation needs the very same vertices)."""
 
 
 def _write_mesh(mesh: trimesh.Trimesh | str | os.PathLike[str], stem: Path) -> Path:
