@@ -73,7 +73,7 @@ def train(
     object_: Annotated[
         str | None, typer.Option("--object", help="Built-in name or mesh file (default: mug).")
     ] = None,
-    episodes: Annotated[int | None, typer.Option(help="Episodes to train (default 1500).")] = None,
+    episodes: Annotated[int | None, typer.Option(help="Episodes to train (default 3000).")] = None,
     agent: Annotated[str, typer.Option(help=f"Learner: {', '.join(AGENTS)}.")] = "td-lambda",
     no_cutoff: Annotated[
         bool, typer.Option("--no-cutoff", help="Turn the value cutoff off.")
@@ -161,7 +161,7 @@ def bench(
     """Run one search method for a fixed budget of grasp trials (for comparisons).
 
     Brute force stops when every cell is evaluated or the budget is spent. TD(lambda) runs
-    episodes until it has spent the budget (at most 100 episodes per trial of budget).
+    episodes until it has spent the budget (at most 50 episodes per trial of budget).
     """
     if budget < 1:
         raise ConfigError(f"--budget must be >= 1 grasp trial, got {budget}")
@@ -170,7 +170,7 @@ def bench(
         "object": {"name": object_},
         "budget": budget,
         "seed": seed,
-        "episodes": budget * 100,
+        "episodes": budget * 50,
     }
     if no_cutoff:
         overrides["agent"] = {"cutoff": False}
