@@ -170,9 +170,11 @@ def test_a_dataset_refuses_other_settings(first):
 def _interrupt_after_first_result(out: Path) -> threading.Thread:
     def watch() -> None:
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not (out / INDEX).is_file():
+        while time.monotonic() < deadline:
+            if (out / INDEX).is_file():
+                os.kill(os.getpid(), signal.SIGINT)  # what Ctrl-C sends to the client
+                return
             time.sleep(0.05)
-        os.kill(os.getpid(), signal.SIGINT)  # what Ctrl-C sends to the client
 
     thread = threading.Thread(target=watch, daemon=True)
     thread.start()
