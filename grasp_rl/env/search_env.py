@@ -36,7 +36,7 @@ class EnvConfig:
     """Distance of the start pose beyond the object's bounding box, metres."""
     start_spread: int = 0
     """Index into grid.spread_levels_deg of the spread at the start."""
-    max_steps: int = 15
+    max_steps: int = 30
     """Moves per episode before it is cut off (truncated)."""
     move_reward: float = 0.0
     """Reward of every move that is not a grasp."""
