@@ -146,8 +146,9 @@ def main() -> None:
         best[workers] = b = min(runs, key=lambda x: x["batch_s"])
         print(
             f"ray, {workers} worker(s): batch {b['batch_s']:.2f} s wall (runs: "
-            f"{seconds([x['batch_s'] for x in runs])}; cold workers first), CPU inside the "
-            f"tasks {b['task_cpu_s']:.2f} s, client CPU {b['client_cpu_s']:.2f} s; "
+            f"{seconds([x['batch_s'] for x in runs])}; cold workers first); inside the tasks "
+            f"{b['task_s']:.2f} s wall, {b['task_cpu_s']:.2f} s CPU; client CPU "
+            f"{b['client_cpu_s']:.2f} s; "
             f"ray.init {r['init_s']:.2f} s, shutdown {r['shutdown_s']:.2f} s; {load()}"
         )
         if workers == 1:
