@@ -9,6 +9,7 @@ import logging
 import os
 import signal
 import socket
+import subprocess
 import sys
 import threading
 import time
@@ -28,6 +29,7 @@ from grasp_rl.batch import (
     plan_tasks,
     run_batch,
 )
+from grasp_rl.batch.worker import TMP_PREFIX, remove_stale_task_dirs
 from grasp_rl.cli import app, main
 from grasp_rl.graspset import load_h5
 from grasp_rl.training import rundir
@@ -274,3 +276,19 @@ def test_an_unreachable_cluster_address_is_a_user_error():
     with pytest.raises(BatchError, match=f"cannot reach the Ray cluster at 127.0.0.1:{port}"):
         check_reachable(f"127.0.0.1:{port}")  # closed now: refused
     check_reachable("auto")  # left to Ray
+
+
+def test_folders_of_killed_tasks_are_removed_and_live_ones_kept(tmp_path):
+    gone = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        text=True,
+        capture_output=True,
+        check=True,
+    )
+    dead = tmp_path / f"{TMP_PREFIX}{gone.stdout.strip()}-abc"
+    live = tmp_path / f"{TMP_PREFIX}{os.getpid()}-abc"
+    other = tmp_path / f"{TMP_PREFIX}xyz"  # not a task folder of this layout: left alone
+    for folder in (dead, live, other):
+        (folder / "out").mkdir(parents=True)
+    assert remove_stale_task_dirs(tmp_path) == 1
+    assert not dead.exists() and live.is_dir() and other.is_dir()

@@ -33,7 +33,7 @@ DEFAULT_TASK_MEMORY_MB = 512
 --memory); the rest is margin, e.g. for the convex decomposition of a large user mesh."""
 POLL_S = 0.25
 """How often the client wakes to notice Ctrl-C while waiting for results."""
-CANCEL_GRACE_S = 5.0
+CANCEL_GRACE_S = 10.0
 """How long cancelled tasks get to stop by themselves, and then to die, after Ctrl-C."""
 
 

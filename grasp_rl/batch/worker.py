@@ -9,7 +9,9 @@ raises for a failing object: the error comes back as one line in a `TaskResult` 
 from __future__ import annotations
 
 import dataclasses
+import os
 import resource
+import shutil
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -25,6 +27,8 @@ from grasp_rl.training.run import TrainingRun, load_run_object
 
 OK, FAILED, INTERRUPTED = "ok", "failed", "interrupted"
 MAX_ERROR_CHARS = 400
+TMP_PREFIX = "grasp-rl-task-"
+"""Temporary task folders are named ``grasp-rl-task-<worker pid>-<random>``."""
 
 
 @dataclass(frozen=True)
@@ -96,6 +100,31 @@ def _load(config: TrainConfig, mesh: bytes | None, mesh_name: str, folder: Path)
     return dataclasses.replace(obj, source=o.name)
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_stale_task_dirs(folder: str | os.PathLike[str] | None = None) -> int:
+    """Remove the temporary folders of tasks whose worker process is gone (a task killed
+    mid-run, by a crash or a forced cancel, cannot clean up after itself); returns how many.
+
+    folder: where to look (default: the system's temporary folder, where tasks work).
+    """
+    removed = 0
+    for path in Path(folder or tempfile.gettempdir()).glob(f"{TMP_PREFIX}*-*"):
+        pid = path.name[len(TMP_PREFIX) :].split("-", 1)[0]
+        if path.is_dir() and pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(path, ignore_errors=True)
+            removed += 1
+    return removed
+
+
 def _collect(folder: Path) -> dict[str, bytes]:
     return {
         p.relative_to(folder).as_posix(): p.read_bytes()
@@ -112,7 +141,8 @@ def run_task(spec: TaskSpec, mesh: bytes | None = None) -> TaskResult:
     """
     started, cpu_started = time.perf_counter(), time.process_time()
     result = TaskResult(spec.key, spec.object, spec.source, spec.seed, FAILED)
-    with tempfile.TemporaryDirectory(prefix="grasp-rl-task-") as tmp:
+    remove_stale_task_dirs()
+    with tempfile.TemporaryDirectory(prefix=f"{TMP_PREFIX}{os.getpid()}-") as tmp:
         work = Path(tmp).resolve()
         out, scratch = work / "out", work / "mesh"
         scratch.mkdir()
