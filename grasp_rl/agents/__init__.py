@@ -8,9 +8,11 @@ learners builds one `QTable`, `EligibilityTraces` and `ValueCutoff` per learner)
 - `ValueCutoff`: the rule that removes grasps once known (or known to be bad).
 - `EpsilonSchedule`: ε per episode (constant, linear, exponential).
 - `TDLambdaAgent` / `TDLambdaConfig`: SARSA(λ) or Watkins' Q(λ) built from them.
+- `CascadeAgent`: a translation and a rotation learner (two `TDLambdaAgent`s) in turns.
 - `save_state` / `load_state`: checkpoints as `.npz` + JSON, no pickle.
 """
 
+from grasp_rl.agents.cascade import CascadeAgent
 from grasp_rl.agents.config import TDLambdaConfig
 from grasp_rl.agents.cutoff import ValueCutoff
 from grasp_rl.agents.exceptions import NoActionAvailable
@@ -22,6 +24,7 @@ from grasp_rl.agents.traces import EligibilityTraces
 
 __all__ = [
     "AgentCounters",
+    "CascadeAgent",
     "CutoffEvent",
     "EligibilityTraces",
     "EpsilonSchedule",

@@ -12,8 +12,8 @@ from grasp_rl.errors import ConfigError
 from grasp_rl.grid import GridConfig
 from grasp_rl.reward import RewardConfig
 
-Method = Literal["td-lambda", "brute-force"]
-METHODS: tuple[str, ...] = ("td-lambda", "brute-force")
+Method = Literal["td-lambda", "brute-force", "cascade"]
+METHODS: tuple[str, ...] = ("td-lambda", "brute-force", "cascade")
 
 
 @dataclass(frozen=True)
@@ -28,6 +28,59 @@ class ObjectConfig:
     """Mass in kg; default: the built-in's mass, or from the density."""
     density: float | None = None
     """Density in kg/m^3 (instead of mass)."""
+
+
+@dataclass(frozen=True)
+class CascadeConfig:
+    """The learner cascade (``method = "cascade"``, grasp_rl.training.cascade)."""
+
+    stages: int = 2
+    """Stages from coarse to fine; the last one searches on `TrainConfig.grid`."""
+    position_factor: float = 0.5
+    """Position step of a stage over that of the stage before, in (0, 1]."""
+    angle_factor: float = 1.0
+    """Angle step of a stage over that of the stage before, in (0, 1] (every stage's angle
+    step must divide 90 degrees)."""
+    shares: tuple[float, ...] = ()
+    """Fraction of the episodes and of the trial budget per stage (empty: equal shares)."""
+    split: bool = True
+    """True: a translation and a rotation learner per stage; False: one TD(lambda) learner
+    over whole cells per stage (the stages around the monolithic agent)."""
+    translation_steps: int = 20
+    """Moves of the translation learner per long step before the episode is cut off."""
+    rotation_steps: int = 8
+    """Moves of the rotation learner per long step before the episode is cut off."""
+    long_steps: int = 6
+    """Long steps (both learners together) per episode before it is cut off."""
+    backstep_reward: float = -1.0
+    """Reward of a cascaded learner's move back to a state it was in this episode (the
+    backstep punishment: without it a learner may circle for good among states whose
+    goal is used up, as circling at reward 0 beats every negative value)."""
+    patience: int = 1000
+    """A stage ends after this many episodes in a row without a grasp trial."""
+
+    def __post_init__(self) -> None:
+        if self.stages < 1:
+            raise ConfigError(f"cascade.stages must be >= 1, got {self.stages}")
+        for name in ("position_factor", "angle_factor"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.0 < value <= 1.0):
+                raise ConfigError(f"cascade.{name} must lie in (0, 1], got {value}")
+        shares = self.shares
+        if shares and (
+            len(shares) != self.stages
+            or any(not (math.isfinite(x) and x > 0) for x in shares)
+            or not math.isclose(sum(shares), 1.0, abs_tol=1e-9)
+        ):
+            raise ConfigError(
+                f"cascade.shares must be {self.stages} positive fractions summing to 1 "
+                f"(or empty for equal shares), got {list(shares)}"
+            )
+        if not (math.isfinite(self.backstep_reward) and self.backstep_reward <= 0):
+            raise ConfigError(f"cascade.backstep_reward must be <= 0, got {self.backstep_reward}")
+        for name in ("translation_steps", "rotation_steps", "long_steps", "patience"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"cascade.{name} must be >= 1, got {getattr(self, name)}")
 
 
 def default_agent() -> TDLambdaConfig:
@@ -50,8 +103,9 @@ class TrainConfig:
     agent: TDLambdaConfig = field(default_factory=default_agent)
     reward: RewardConfig = field(default_factory=RewardConfig)
     method: Method = "td-lambda"
-    """Search method: ``td-lambda`` (the agent) or ``brute-force`` (every cell in order)."""
-    episodes: int = 1500
+    """Search method: ``td-lambda`` (the agent), ``brute-force`` (every cell in order) or
+    ``cascade`` (translation and rotation learners, coarse to fine; see `cascade`)."""
+    episodes: int = 3000
     """Episodes to train (td-lambda)."""
     budget: int | None = None
     """Stop after this many grasp trials (None: no limit; brute force: every cell)."""
@@ -59,6 +113,8 @@ class TrainConfig:
     """Seeds the agent's choices and the env's start poses."""
     checkpoint_every: int = 250
     """Episodes between checkpoints (and on finish or Ctrl-C)."""
+    cascade: CascadeConfig = field(default_factory=CascadeConfig)
+    """Settings of the ``cascade`` method (ignored by the others)."""
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
