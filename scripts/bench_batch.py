@@ -13,7 +13,7 @@ meets cold workers (they import grasp_rl and MuJoCo), later ones warm workers. R
 them. Times are wall times, so other processes on the machine change them: the load average
 (`os.getloadavg`) is printed along.
 
-`--memory` also trains the mug at the default settings (1500 episodes) once directly in a child
+`--memory` also trains the mug at the default settings (`TrainConfig()`) once directly in a child
 process and once as a Ray task, and prints the peak resident memory of each (`ru_maxrss`).
 
     python scripts/bench_batch.py [--object cylinder] [--tasks 4] [--episodes 60] [--repeat 2]

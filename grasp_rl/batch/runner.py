@@ -29,8 +29,8 @@ from grasp_rl.training.run import deferred_interrupt
 
 DEFAULT_TASK_MEMORY_MB = 512
 """Memory a task asks Ray for. A fresh worker that trained the mug at the default settings
-(1500 episodes) peaked at 254 MB resident, 276 MB as its own process (scripts/bench_batch.py
---memory); the rest is margin, e.g. for the convex decomposition of a large user mesh."""
+(3000 episodes) peaked at 256 MB resident (scripts/bench_batch.py --memory); the rest is
+margin, e.g. for the convex decomposition of a large user mesh."""
 POLL_S = 0.25
 """How often the client wakes to notice Ctrl-C while waiting for results."""
 CANCEL_GRACE_S = 10.0

@@ -46,7 +46,9 @@ def batch(
         float | None,
         typer.Option("--task-memory", help="MB of memory each task asks Ray for (default 512)."),
     ] = None,
-    episodes: Annotated[int | None, typer.Option(help="Episodes per run (default 1500).")] = None,
+    episodes: Annotated[
+        int | None, typer.Option(help="Episodes per run (default: as grasp-rl train).")
+    ] = None,
     agent: Annotated[str, typer.Option(help=f"Learner: {', '.join(AGENTS)}.")] = "td-lambda",
     no_cutoff: Annotated[
         bool, typer.Option("--no-cutoff", help="Turn the value cutoff off.")
