@@ -213,6 +213,31 @@ def test_step_limit_dead_end_and_long_step_limit_end_the_episode_without_a_grasp
     assert not world.log
 
 
+@pytest.mark.parametrize("backstep", [-1.0, 0.0])
+def test_a_move_back_into_a_state_of_the_episode_gets_the_backstep_reward(backstep):
+    world = FakeWorld()
+    agent = greedy_cascade(translation_steps=2, backstep_reward=backstep)
+    below = world.grid.move(TOP, "+z")
+    prefer(agent.translation, world, TOP, "+z")
+    prefer(agent.translation, world, below, "-z")
+    world.reset(TOP)
+    ep = agent.run_episode(world)
+    assert world.log == ["+z", "-z"] and ep.episode_return == backstep
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(ValueError, match="translation_steps"):
+        CascadeAgent(translation_steps=0)
+    with pytest.raises(ValueError, match="backstep_reward"):
+        CascadeAgent(backstep_reward=0.5)
+    with pytest.raises(ConfigError, match="cascade.stages"):
+        CascadeConfig(stages=0)
+    with pytest.raises(ConfigError, match="position_factor"):
+        CascadeConfig(position_factor=1.5)
+    with pytest.raises(RuntimeError, match="reset"):
+        CascadeAgent().run_episode(FakeWorld())
+
+
 def test_translation_goal_is_removed_once_every_grasp_it_stands_for_is_cut():
     # Only turns about the approach axis (yaw, looking down) and no translations: the
     # translation state of TOP stands for its 4 turns, every grasp fails.

@@ -181,8 +181,11 @@ class CascadeAgent:
     """A translation and a rotation learner (`TDLambdaAgent`s) that take turns.
 
     `config` holds both learners' hyperparameters (each learner keeps its own ε schedule
-    over its own episodes). Seeds: the translation learner gets `seed`, the rotation
-    learner ``seed + 1``. See the module docstring for states, goals and the cutoff.
+    over its own episodes). `translation_steps` and `rotation_steps` limit the moves of
+    one long step, `long_steps` the long steps of an episode; `backstep_reward` (≤ 0) is
+    the reward of a move back into a state of the same episode. Seeds: the translation
+    learner gets `seed`, the rotation learner ``seed + 1``. See the module docstring for
+    states, goals and the cutoff.
     """
 
     def __init__(
@@ -192,7 +195,7 @@ class CascadeAgent:
         translation_steps: int = 20,
         rotation_steps: int = 8,
         long_steps: int = 6,
-        backstep_reward: float = 0.0,
+        backstep_reward: float = -1.0,
         seed: int | None = None,
     ) -> None:
         for name, value in (
@@ -202,6 +205,8 @@ class CascadeAgent:
         ):
             if value < 1:
                 raise ValueError(f"{name} must be >= 1, got {value}")
+        if not (np.isfinite(backstep_reward) and backstep_reward <= 0):
+            raise ValueError(f"backstep_reward must be <= 0, got {backstep_reward}")
         config = config or TDLambdaConfig()
         self.config = config
         self.long_step_limit = int(long_steps)
