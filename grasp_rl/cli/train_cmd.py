@@ -14,7 +14,7 @@ from grasp_rl.errors import ConfigError, RunDirError
 from grasp_rl.training import rundir
 from grasp_rl.training.config import TrainConfig
 
-AGENTS = ("td-lambda",)
+AGENTS = ("td-lambda", "cascade")
 EXIT_INTERRUPTED = 130
 
 
@@ -41,17 +41,33 @@ def _print_summary(summary: dict[str, Any], run_dir: Path, interrupted: bool) ->
 
 
 def _start(config: TrainConfig, out: Path | None, *, quiet: bool) -> tuple[Any, Path]:
+    from grasp_rl.training.cascade import CascadeRun
     from grasp_rl.training.run import BruteForceRun, TrainingRun, load_run_object
 
     obj = load_run_object(config)  # fail on a bad object before creating a folder
     run_dir = rundir.prepare_new(out or rundir.default_run_dir(config.object.name, config.method))
-    cls = TrainingRun if config.method == "td-lambda" else BruteForceRun
-    return cls(config, run_dir, obj=obj), run_dir
+    cls = {"td-lambda": TrainingRun, "brute-force": BruteForceRun, "cascade": CascadeRun}
+    return cls[config.method](config, run_dir, obj=obj), run_dir
+
+
+def _resume(run_dir: Path, episodes: int | None) -> Any:
+    """Reopen the run in `run_dir` with the run class its config names."""
+    from grasp_rl.training.cascade import CascadeRun
+    from grasp_rl.training.run import TrainingRun
+
+    rundir.require_run(run_dir)
+    method = load_toml(TrainConfig, run_dir / rundir.CONFIG).method
+    cls = CascadeRun if method == "cascade" else TrainingRun
+    return cls.resume(run_dir, episodes=episodes)
 
 
 def _finish(run: Any, *, quiet: bool, rerun: bool = False) -> None:
+    from grasp_rl.training.run import TrainingRun
+
     logger = None
-    if rerun:
+    if rerun and not isinstance(run, TrainingRun):
+        print("(the Rerun training log covers td-lambda runs; see the grasps with grasp-rl replay)")
+    elif rerun:
         from grasp_rl.viz.training_log import TrainingLogger
 
         logger = TrainingLogger.for_run(run)
@@ -74,7 +90,16 @@ def train(
         str | None, typer.Option("--object", help="Built-in name or mesh file (default: mug).")
     ] = None,
     episodes: Annotated[int | None, typer.Option(help="Episodes to train (default 3000).")] = None,
-    agent: Annotated[str, typer.Option(help=f"Learner: {', '.join(AGENTS)}.")] = "td-lambda",
+    agent: Annotated[
+        str,
+        typer.Option(
+            help="Learner: td-lambda (one agent) or cascade (translation and rotation "
+            "learners, coarse to fine)."
+        ),
+    ] = "td-lambda",
+    stages: Annotated[
+        int | None, typer.Option(help="Cascade stages, coarse to fine (default 2).")
+    ] = None,
     no_cutoff: Annotated[
         bool, typer.Option("--no-cutoff", help="Turn the value cutoff off.")
     ] = False,
@@ -110,6 +135,7 @@ def train(
             "--out": out,
             "--config": config,
         }
+        others["--stages"] = stages
         given = [flag for flag, value in others.items() if value is not None]
         if no_cutoff:
             given.append("--no-cutoff")
@@ -117,11 +143,9 @@ def train(
             raise RunDirError(
                 f"--resume continues a run with its own settings; drop {', '.join(given)}"
             )
-        from grasp_rl.training.run import TrainingRun
-
         if episodes is not None and episodes < 1:
             raise ConfigError(f"episodes must be >= 1, got {episodes}")
-        run = TrainingRun.resume(resume, episodes=episodes)
+        run = _resume(resume, episodes)
         if run.episodes_done >= run.config.episodes:
             print(
                 f"{resume} already ran {run.episodes_done} of {run.config.episodes} episodes; "
@@ -131,7 +155,11 @@ def train(
             raise typer.Exit(0)
         _finish(run, quiet=quiet, rerun=not no_rerun)
         return
-    overrides: dict[str, Any] = {"method": "td-lambda"}
+    overrides: dict[str, Any] = {"method": agent}
+    if stages is not None:
+        if agent != "cascade":
+            raise ConfigError("--stages goes with --agent cascade")
+        overrides["cascade"] = {"stages": stages}
     if object_ is not None:
         overrides["object"] = {"name": object_}
     if episodes is not None:
@@ -148,7 +176,7 @@ def train(
 @app.command()
 def bench(
     object_: Annotated[str, typer.Option("--object", help="Built-in name or mesh file.")] = "mug",
-    method: Annotated[str, typer.Option(help="brute-force or td-lambda.")] = "td-lambda",
+    method: Annotated[str, typer.Option(help="td-lambda, cascade or brute-force.")] = "td-lambda",
     no_cutoff: Annotated[
         bool, typer.Option("--no-cutoff", help="TD(lambda) without the cutoff.")
     ] = False,
