@@ -167,3 +167,43 @@ def test_bad_numbers_are_one_line_errors(tmp_path):
     assert_user_error(cli("grasp", "--object", str(path), "--scale", "-1"), "scale")
     assert_user_error(cli("grasp", "--object", str(path), "--mass", "-2"), "mass")
     assert_user_error(cli("grasp", "--object", "cylinder", "--spread", "200"), "--spread")
+
+
+def test_train_and_bench_take_the_cascade(tmp_path):
+    out = tmp_path / "cascade"
+    result = cli(
+        "train",
+        "--agent",
+        "cascade",
+        "--stages",
+        "2",
+        "--object",
+        "cylinder",
+        "--episodes",
+        "40",
+        "--out",
+        str(out),
+        "-q",
+    )
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["method"] == "cascade" and len(summary["stages"]) == 2
+    assert set(summary["learners"]) == {"translation", "rotation"}
+    bench = cli(
+        "bench",
+        "--method",
+        "cascade",
+        "--object",
+        "cylinder",
+        "--budget",
+        "10",
+        "--out",
+        str(tmp_path / "b"),
+        "-q",
+    )
+    assert bench.returncode == 0, bench.stderr
+    assert json.loads((tmp_path / "b" / "summary.json").read_text())["grasp_trials"] == 10
+    assert_user_error(
+        cli("train", "--stages", "3", "--out", str(tmp_path / "c")),
+        "--stages goes with --agent cascade",
+    )
