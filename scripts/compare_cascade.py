@@ -11,8 +11,10 @@ For each object and seed it runs, at the same trial budget and with the same fin
 
 and prints, per run, distinct grasps (stable lattice cells), grasp regions (grasps that
 are lattice neighbours with the same orientation and spread merged), Q-table entries (all
-learners and stages), physics evaluations, episodes and time. ``--json FILE`` keeps every
-summary. Example::
+learners and stages), physics evaluations, episodes and time. A learner may stall before
+it has spent the budget (no grasp trial left within reach of its starts); so a second
+table compares every run at the trial count the monolithic run reached (grasps and
+entries recorded after each trial). ``--json FILE`` keeps every summary. Example::
 
     python scripts/compare_cascade.py --objects mug phone --budget 2000 --json out.json
 """
@@ -67,15 +69,32 @@ def regions(path: Path, step: float) -> int:
 
 def run_one(variant: str, name: str, budget: int, seed: int) -> dict:
     config = config_for(variant, name, budget, seed)
+    trace: list[tuple[int, int, int]] = []  # (trials, grasps, entries) after each trial
+
+    def on_episode(run, record) -> None:
+        if record.trial is None:
+            return
+        if isinstance(run, CascadeRun):
+            trace.append((record.trial, len(run.grasp_set), run.q_table_entries))
+        else:
+            trace.append((record.trial, run.env.distinct_grasps, run.agent.table.entries))
+
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp)
         cls = TrainingRun if variant == "monolithic" else CascadeRun
         started = time.perf_counter()
-        summary = cls(config, path).run(progress=False).summary
+        summary = cls(config, path, on_episode=on_episode).run(progress=False).summary
         summary["wall_time_s"] = round(time.perf_counter() - started, 1)
         summary["grasp_regions"] = regions(path, config.grid.position_step)
     summary["variant"] = variant
+    summary["trace"] = trace
     return summary
+
+
+def at_trials(summary: dict, trials: int) -> tuple[int, int, int]:
+    """(trials, grasps, entries) of a run when it had spent `trials` (or its last)."""
+    trace = summary["trace"]
+    return next((row for row in trace if row[0] >= trials), trace[-1] if trace else (0, 0, 0))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -117,6 +136,17 @@ def main(argv: list[str] | None = None) -> int:
                         f"{st['episodes']} episodes",
                         flush=True,
                     )
+    print("\nat the trial count of the monolithic run:")
+    print(f"{'object':8} {'seed':>4} {'variant':18} {'trials':>6} {'grasps':>6} {'entries':>8}")
+    for name in args.objects:
+        for seed in args.seeds:
+            runs = [s for s in results if s["object"] == name and s["seed"] == seed]
+            mono = next((s for s in runs if s["variant"] == "monolithic"), None)
+            if mono is None:
+                continue
+            for s in runs:
+                trials, grasps, entries = at_trials(s, mono["grasp_trials"])
+                print(f"{name:8} {seed:4d} {s['variant']:18} {trials:6d} {grasps:6d} {entries:8d}")
     if args.json is not None:
         args.json.write_text(json.dumps(results, indent=2) + "\n")
     return 0
