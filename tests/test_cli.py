@@ -189,6 +189,10 @@ def test_train_and_bench_take_the_cascade(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["method"] == "cascade" and len(summary["stages"]) == 2
     assert set(summary["learners"]) == {"translation", "rotation"}
+    more = cli("train", "--resume", str(out), "--episodes", "60", "-q")
+    assert more.returncode == 0, more.stderr
+    resumed = json.loads((out / "summary.json").read_text())
+    assert resumed["episodes"] == 60 and resumed["grasp_trials"] >= summary["grasp_trials"]
     bench = cli(
         "bench",
         "--method",

@@ -310,4 +310,8 @@ class CascadeRun(_RunBase):
         run.episodes_done = int(state["episodes_done"])
         run.curve = _Curve.from_arrays(state["curve"])
         run.wall_time_s = float(state["wall_time_s"])
+        # A larger total reopens the last stage if its new share is not spent yet.
+        last = run.stages[-1]
+        if last.finished and not run._stage_over(last):
+            last.finished = False
         return run
