@@ -22,13 +22,11 @@ lattice, start poses, episodes, trials, physics evaluations, grasps, tables).
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from grasp_rl.agents import TDLambdaAgent, load_state, save_state
 from grasp_rl.agents.cascade import CascadeAgent
@@ -49,7 +47,6 @@ from grasp_rl.training.run import (
     RunResult,
     _Curve,
     _RunBase,
-    deferred_interrupt,
 )
 from grasp_rl.training.stage import Stage
 from grasp_rl.training.stages import allotments, snapped_starts, stage_grids
@@ -196,41 +193,17 @@ class CascadeRun(_RunBase):
 
     def run(self, *, progress: bool = True) -> RunResult:
         """Run every stage until its share is spent (see the module docstring), or Ctrl-C."""
-        interrupted = False
-        by_trials = self.config.budget is not None
-        bar = tqdm(
-            total=self.config.budget if by_trials else self.config.episodes,
-            initial=self.grasp_trials if by_trials else self.episodes_done,
-            unit="trial" if by_trials else "ep",
-            disable=not progress,
-            dynamic_ncols=True,
-        )
-        with bar, deferred_interrupt() as stop:
-            started = time.perf_counter()
-            last_checkpoint = self.episodes_done
-            while not self._done():
-                record = self.run_episode()
-                if self.on_episode is not None:
-                    self.on_episode(self, record)
-                bar.update(int(record.trial is not None) if by_trials else 1)
-                bar.set_postfix(
-                    stage=self.stage.index + 1,
-                    grasps=len(self.grasp_set),
-                    table=self.q_table_entries,
-                    refresh=False,
-                )
-                if self.episodes_done - last_checkpoint >= self.config.checkpoint_every:
-                    self.wall_time_s += time.perf_counter() - started
-                    started = time.perf_counter()
-                    self.save()
-                    last_checkpoint = self.episodes_done
-                if stop.requested:
-                    interrupted = True
-                    break
-            self.wall_time_s += time.perf_counter() - started
-            self.status = "interrupted" if interrupted else "finished"
-            self.save()
-        return RunResult(self.summary(), interrupted, self.run_dir)
+        return self._episode_loop(progress=progress)
+
+    def _trials(self) -> int:
+        return self.grasp_trials
+
+    def _progress(self) -> dict[str, int]:
+        return {
+            "stage": self.stage.index + 1,
+            "grasps": len(self.grasp_set),
+            "table": self.q_table_entries,
+        }
 
     # -- outputs -------------------------------------------------------------------------
     def summary(self) -> dict[str, Any]:

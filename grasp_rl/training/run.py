@@ -131,6 +131,40 @@ class _RunBase:
         self.wall_time_s = 0.0
         self.status = "running"
 
+    def _episode_loop(self, *, progress: bool) -> RunResult:
+        """Run episodes until `_done()`, with a progress bar, checkpoints every
+        `checkpoint_every` episodes and a clean stop on Ctrl-C (saved, then returned)."""
+        by_trials = self.config.budget is not None
+        bar = tqdm(
+            total=self.config.budget if by_trials else self.config.episodes,
+            initial=self._trials() if by_trials else self.episodes_done,
+            unit="trial" if by_trials else "ep",
+            disable=not progress,
+            dynamic_ncols=True,
+        )
+        interrupted = False
+        with bar, deferred_interrupt() as stop:
+            started = time.perf_counter()
+            last_checkpoint = self.episodes_done
+            while not self._done():
+                record = self.run_episode()
+                if self.on_episode is not None:
+                    self.on_episode(self, record)
+                bar.update(int(record.trial is not None) if by_trials else 1)
+                bar.set_postfix(self._progress(), refresh=False)
+                if self.episodes_done - last_checkpoint >= self.config.checkpoint_every:
+                    self.wall_time_s += time.perf_counter() - started
+                    started = time.perf_counter()
+                    self.save()
+                    last_checkpoint = self.episodes_done
+                if stop.requested:
+                    interrupted = True
+                    break
+            self.wall_time_s += time.perf_counter() - started
+            self.status = "interrupted" if interrupted else "finished"
+            self.save()
+        return RunResult(self.summary(), interrupted, self.run_dir)
+
     def _save_grasps(self) -> None:
         export_grasp_set(self.grasp_set, self.run_dir / rundir.GRASPS, self.obj.mesh)
 
@@ -228,40 +262,17 @@ class TrainingRun(_RunBase):
 
     def run(self, *, progress: bool = True) -> RunResult:
         """Train until the episode count or the trial budget is reached, or Ctrl-C."""
-        interrupted = False
-        bar = tqdm(
-            total=self.config.episodes,
-            initial=self.episodes_done,
-            unit="ep",
-            disable=not progress,
-            dynamic_ncols=True,
-        )
-        with bar, deferred_interrupt() as stop:
-            started = time.perf_counter()
-            last_checkpoint = self.episodes_done
-            while not self._done():
-                record = self.run_episode()
-                if self.on_episode is not None:
-                    self.on_episode(self, record)
-                bar.update(1)
-                bar.set_postfix(
-                    grasps=self.env.distinct_grasps,
-                    trials=self.env.grasp_trials,
-                    table=self.agent.table.entries,
-                    refresh=False,
-                )
-                if self.episodes_done - last_checkpoint >= self.config.checkpoint_every:
-                    self.wall_time_s += time.perf_counter() - started
-                    started = time.perf_counter()
-                    self.save()
-                    last_checkpoint = self.episodes_done
-                if stop.requested:
-                    interrupted = True
-                    break
-            self.wall_time_s += time.perf_counter() - started
-            self.status = "interrupted" if interrupted else "finished"
-            self.save()
-        return RunResult(self.summary(), interrupted, self.run_dir)
+        return self._episode_loop(progress=progress)
+
+    def _trials(self) -> int:
+        return self.env.grasp_trials
+
+    def _progress(self) -> dict[str, int]:
+        return {
+            "grasps": self.env.distinct_grasps,
+            "trials": self.env.grasp_trials,
+            "table": self.agent.table.entries,
+        }
 
     # -- outputs -------------------------------------------------------------------------
     def summary(self) -> dict[str, Any]:
