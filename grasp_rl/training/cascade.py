@@ -22,18 +22,16 @@ lattice, start poses, episodes, trials, physics evaluations, grasps, tables).
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from grasp_rl.agents import TDLambdaAgent, load_state, save_state
+from grasp_rl.agents import TDLambdaAgent
 from grasp_rl.agents.cascade import CascadeAgent
-from grasp_rl.atomic import atomic_write
-from grasp_rl.configio import load_toml, save_toml
+from grasp_rl.configio import save_toml
 from grasp_rl.env import GraspSearchEnv
-from grasp_rl.errors import ConfigError, RunDirError
+from grasp_rl.errors import ConfigError
 from grasp_rl.evaluation import GraspCollector
 from grasp_rl.graspset import GraspSet, load_h5
 from grasp_rl.grid import Grid, GridConfig
@@ -47,6 +45,8 @@ from grasp_rl.training.run import (
     RunResult,
     _Curve,
     _RunBase,
+    open_checkpoint,
+    write_checkpoint,
 )
 from grasp_rl.training.stage import Stage
 from grasp_rl.training.stages import allotments, snapped_starts, stage_grids
@@ -247,8 +247,7 @@ class CascadeRun(_RunBase):
             "stages": [s.state_dict() for s in self.stages],
             "curve": self.curve.arrays(),
         }
-        with atomic_write(self.run_dir / rundir.CHECKPOINT) as tmp:
-            save_state(tmp, state)
+        write_checkpoint(self.run_dir, state)
         rundir.write_summary(self.run_dir, self.summary())
 
     @classmethod
@@ -261,18 +260,7 @@ class CascadeRun(_RunBase):
     ) -> CascadeRun:
         """Continue the cascade run in `run_dir` (optionally to a new total of `episodes`,
         which the stages then share anew)."""
-        rundir.require_run(run_dir)
-        config = load_toml(TrainConfig, run_dir / rundir.CONFIG)
-        if config.method != "cascade":
-            raise RunDirError(f"{run_dir} is a {config.method} run, not a cascade run")
-        if episodes is not None:
-            config = replace(config, episodes=episodes)
-        try:
-            state = load_state(run_dir / rundir.CHECKPOINT)
-        except (OSError, ValueError, KeyError) as exc:
-            raise RunDirError(f"{run_dir / rundir.CHECKPOINT} cannot be read: {exc}") from None
-        if state.get("format") != CHECKPOINT_FORMAT or state.get("method") != "cascade":
-            raise RunDirError(f"{run_dir / rundir.CHECKPOINT} is not a cascade checkpoint")
+        config, state = open_checkpoint(run_dir, "cascade", episodes)
         run = cls(config, run_dir, on_episode=on_episode)
         run.grasp_set = load_h5(run_dir / rundir.GRASPS)
         run.stages = []

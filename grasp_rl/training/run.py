@@ -41,6 +41,35 @@ def load_run_object(config: TrainConfig) -> GraspObject:
     return load_object(o.name, scale=o.scale, mass=o.mass, density=o.density)
 
 
+def open_checkpoint(
+    run_dir: Path, method: str, episodes: int | None
+) -> tuple[TrainConfig, dict[str, Any]]:
+    """The configuration (optionally with a new total of `episodes`) and the checkpoint state
+    of the `method` run in `run_dir`; a RunDirError when it is not one."""
+    from dataclasses import replace
+
+    rundir.require_run(run_dir)
+    config = load_toml(TrainConfig, run_dir / rundir.CONFIG)
+    if config.method != method:
+        raise RunDirError(f"{run_dir} is a {config.method} run, not a {method} run")
+    if episodes is not None:
+        config = replace(config, episodes=episodes)
+    path = run_dir / rundir.CHECKPOINT
+    try:
+        state = load_state(path)
+    except (OSError, ValueError, KeyError) as exc:
+        raise RunDirError(f"{path} cannot be read: {exc}") from None
+    if state.get("format") != CHECKPOINT_FORMAT or state.get("method", "td-lambda") != method:
+        raise RunDirError(f"{path} is not a grasp_rl {method} checkpoint")
+    return config, state
+
+
+def write_checkpoint(run_dir: Path, state: dict[str, Any]) -> None:
+    """Write checkpoint `state` (plain data and arrays) atomically."""
+    with atomic_write(run_dir / rundir.CHECKPOINT) as tmp:
+        save_state(tmp, state)
+
+
 @dataclass
 class Interrupt:
     """Set by the first Ctrl-C; the loop stops at the next episode boundary."""
@@ -307,8 +336,7 @@ class TrainingRun(_RunBase):
             "evaluator": env.evaluator.state_dict(),
             "curve": self.curve.arrays(),
         }
-        with atomic_write(self.run_dir / rundir.CHECKPOINT) as tmp:
-            save_state(tmp, state)
+        write_checkpoint(self.run_dir, state)
         rundir.write_summary(self.run_dir, self.summary())
 
     @classmethod
@@ -320,20 +348,7 @@ class TrainingRun(_RunBase):
         on_episode: EpisodeHook | None = None,
     ) -> TrainingRun:
         """Continue the run in `run_dir` (optionally to a new total of `episodes`)."""
-        from dataclasses import replace
-
-        rundir.require_run(run_dir)
-        config = load_toml(TrainConfig, run_dir / rundir.CONFIG)
-        if config.method != "td-lambda":
-            raise RunDirError(f"{run_dir} is a {config.method} run; only td-lambda runs resume")
-        if episodes is not None:
-            config = replace(config, episodes=episodes)
-        try:
-            state = load_state(run_dir / rundir.CHECKPOINT)
-        except (OSError, ValueError, KeyError) as exc:
-            raise RunDirError(f"{run_dir / rundir.CHECKPOINT} cannot be read: {exc}") from None
-        if state.get("format") != CHECKPOINT_FORMAT:
-            raise RunDirError(f"{run_dir / rundir.CHECKPOINT} is not a grasp_rl checkpoint")
+        config, state = open_checkpoint(run_dir, "td-lambda", episodes)
         run = cls(config, run_dir, on_episode=on_episode)
         run.agent.load_state_dict(state["agent"])
         env = run.env
