@@ -85,7 +85,7 @@ from grasp_rl.agents.cascade_states import (
 )
 from grasp_rl.agents.config import TDLambdaConfig
 from grasp_rl.agents.td_lambda import CutoffEvent, TDLambdaAgent
-from grasp_rl.grid import Cell
+from grasp_rl.search.grid import Cell
 
 __all__ = [
     "DONE",

@@ -15,7 +15,7 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from grasp_rl.grid import Cell, Grid
+from grasp_rl.search.grid import Cell, Grid
 
 TRANSLATIONS: tuple[str, ...] = ("+x", "-x", "+y", "-y", "+z", "-z", "+spread", "-spread")
 ROTATIONS: tuple[str, ...] = ("+roll", "-roll", "+pitch", "-pitch", "+yaw", "-yaw")

@@ -7,7 +7,7 @@ from typing import Any, Literal
 
 from grasp_rl.agents.schedules import EpsilonSchedule
 from grasp_rl.agents.traces import TraceKind
-from grasp_rl.errors import ConfigError
+from grasp_rl.core.errors import ConfigError
 
 Algorithm = Literal["sarsa", "watkins"]
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from grasp_rl.errors import ConfigError
+from grasp_rl.core.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from grasp_rl.errors import ConfigError
+from grasp_rl.core.errors import ConfigError
 
 ScheduleKind = Literal["constant", "linear", "exponential"]
 

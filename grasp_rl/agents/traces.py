@@ -17,7 +17,7 @@ from collections.abc import Hashable, ItemsView
 from typing import Any, Literal
 
 from grasp_rl.agents.serialize import decode_pairs, encode_pairs
-from grasp_rl.errors import ConfigError
+from grasp_rl.core.errors import ConfigError
 
 TraceKind = Literal["replacing", "accumulating"]
 Pair = tuple[Hashable, int]

@@ -17,12 +17,12 @@ from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
-from grasp_rl.atomic import write_bytes_atomic
 from grasp_rl.batch.errors import BatchError
 from grasp_rl.batch.tasks import GRASPS, BatchTask
 from grasp_rl.batch.worker import FAILED, OK, TaskResult
-from grasp_rl.configio import load_toml, save_toml, to_dict
-from grasp_rl.errors import GraspRLError
+from grasp_rl.core.atomic import write_bytes_atomic
+from grasp_rl.core.configio import load_toml, save_toml, to_dict
+from grasp_rl.core.errors import GraspRLError
 from grasp_rl.training.config import TrainConfig
 
 CONFIG = "config.toml"

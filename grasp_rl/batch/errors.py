@@ -1,6 +1,6 @@
 """Errors of batch generation (user errors: the CLI prints them on one line, exit code 2)."""
 
-from grasp_rl.errors import GraspRLError
+from grasp_rl.core.errors import GraspRLError
 
 INSTALL_HINT = "pip install 'grasp-rl[cluster]'"
 

@@ -29,7 +29,7 @@ from grasp_rl.training.run import deferred_interrupt
 
 DEFAULT_TASK_MEMORY_MB = 512
 """Memory a task asks Ray for. A fresh worker that trained the mug at the default settings
-(3000 episodes) peaked at 256 MB resident (scripts/bench_batch.py --memory); the rest is
+(3000 episodes) peaked at 256 MB resident (scripts/bench/bench_batch.py --memory); the rest is
 margin, e.g. for the convex decomposition of a large user mesh."""
 POLL_S = 0.25
 """How often the client wakes to notice Ctrl-C while waiting for results."""

@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 
 from grasp_rl.batch.objects import ObjectSource
 from grasp_rl.batch.worker import TaskSpec
-from grasp_rl.configio import to_dict
+from grasp_rl.core.configio import to_dict
 from grasp_rl.training.config import TrainConfig
 
 RUNS = "runs"

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from grasp_rl.configio import from_dict
+from grasp_rl.core.configio import from_dict
 from grasp_rl.graspset import export_grasp_set
 from grasp_rl.objects import load_object
 from grasp_rl.objects.model import GraspObject

@@ -6,7 +6,7 @@ import sys
 
 import typer
 
-from grasp_rl.errors import GraspRLError
+from grasp_rl.core.errors import GraspRLError
 
 app = typer.Typer(
     name="grasp-rl",

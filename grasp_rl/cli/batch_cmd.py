@@ -11,7 +11,7 @@ import typer
 
 from grasp_rl.cli.app import app
 from grasp_rl.cli.train_cmd import AGENTS, EXIT_INTERRUPTED, resolve_config
-from grasp_rl.errors import ConfigError
+from grasp_rl.core.errors import ConfigError
 
 EXIT_FAILED_TASKS = 1
 

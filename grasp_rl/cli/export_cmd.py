@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from grasp_rl.cli.app import app, fail
-from grasp_rl.errors import ConfigError
+from grasp_rl.core.errors import ConfigError
 from grasp_rl.graspset import GraspSet, GraspSetError, load_grasp_file
 
 FORMATS = {"h5": ".h5", "json": ".json"}

@@ -10,7 +10,7 @@ import numpy as np
 import typer
 
 from grasp_rl.cli.app import app
-from grasp_rl.errors import ConfigError
+from grasp_rl.core.errors import ConfigError
 
 
 def _degrees(joints: dict[str, float]) -> dict[str, float]:
@@ -38,11 +38,11 @@ def grasp(
 
     JSON output: positions in metres, angles in degrees, forces in newtons.
     """
-    from grasp_rl.collision import HandCollisionChecker
-    from grasp_rl.evaluation import score_outcome
-    from grasp_rl.executor import GraspExecutor
+    from grasp_rl.collision.checker import HandCollisionChecker
+    from grasp_rl.core.pose import pose_matrix
     from grasp_rl.objects import load_object
-    from grasp_rl.pose import pose_matrix
+    from grasp_rl.search.evaluation import score_outcome
+    from grasp_rl.sim.executor import GraspExecutor
 
     values = np.asarray(pose, dtype=float)
     if not np.all(np.isfinite(values)):

@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from grasp_rl.cli.app import app
-from grasp_rl.errors import ConfigError, OutputError
+from grasp_rl.core.errors import ConfigError, OutputError
 from grasp_rl.viz.viewer import GRPC_PORT, WEB_PORT
 
 

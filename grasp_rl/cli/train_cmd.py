@@ -9,8 +9,8 @@ from typing import Annotated, Any
 import typer
 
 from grasp_rl.cli.app import app
-from grasp_rl.configio import from_dict, load_toml, merge, to_dict
-from grasp_rl.errors import ConfigError, RunDirError
+from grasp_rl.core.configio import from_dict, load_toml, merge, to_dict
+from grasp_rl.core.errors import ConfigError, RunDirError
 from grasp_rl.training import rundir
 from grasp_rl.training.config import TrainConfig
 

@@ -22,7 +22,7 @@ from grasp_rl.cli.export_cmd import (
     distinct_count,
     grasp_file_of,
 )
-from grasp_rl.errors import ConfigError
+from grasp_rl.core.errors import ConfigError
 from grasp_rl.graspset import HOLD_DIRECTIONS, Grasp, GraspSet, load_grasp_file, save_grasp_file
 
 EXIT_INTERRUPTED = 130
@@ -128,7 +128,7 @@ def _verify(
 ) -> None:
     from tqdm import tqdm
 
-    from grasp_rl.verify import (
+    from grasp_rl.verify.verifier import (
         apply_verifications,
         default_workers,
         verification_object,

@@ -11,10 +11,10 @@ import math
 
 import numpy as np
 
-from grasp_rl.errors import ConfigError
-from grasp_rl.grid import Cell, Grid
+from grasp_rl.core.errors import ConfigError
+from grasp_rl.core.pose import pose_matrix
 from grasp_rl.hand import constants as hand
-from grasp_rl.pose import pose_matrix
+from grasp_rl.search.grid import Cell, Grid
 
 #: How far the open hand reaches out of the palm along its +z axis (knuckle height, proximal
 #: link, bent distal link, plus the finger's thickness), metres.

@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from grasp_rl.core.errors import ConfigError
 from grasp_rl.env.approach import (
     APPROACH_RPY_DEG,
     approach_cell,
@@ -16,12 +17,11 @@ from grasp_rl.env.approach import (
     rolled_about_approach,
     start_candidates,
 )
-from grasp_rl.errors import ConfigError
-from grasp_rl.evaluation import Evaluation, GraspCollector, GraspEvaluator
 from grasp_rl.graspset import GraspSet
-from grasp_rl.grid import ALL_ACTIONS, GRASP, Cell, Grid, GridConfig
 from grasp_rl.objects.model import GraspObject
-from grasp_rl.reward import RewardConfig
+from grasp_rl.search.evaluation import Evaluation, GraspCollector, GraspEvaluator
+from grasp_rl.search.grid import ALL_ACTIONS, GRASP, Cell, Grid, GridConfig
+from grasp_rl.search.reward import RewardConfig
 
 
 @dataclass(frozen=True)
@@ -29,7 +29,7 @@ class EnvConfig:
     """How an episode of the search runs."""
 
     actions: tuple[str, ...] = ALL_ACTIONS
-    """The actions offered, a subset of grasp_rl.grid.ALL_ACTIONS that includes "grasp"."""
+    """The actions offered, a subset of grasp_rl.search.grid.ALL_ACTIONS that includes "grasp"."""
     approach_directions: tuple[str, ...] = ("top", "+x", "-x", "+y", "-y")
     """Sides the palm may start from (grasp_rl.env.approach.APPROACH_RPY_DEG)."""
     standoff: float = 0.04
@@ -71,7 +71,7 @@ class GraspSearchEnv(gym.Env):
 
     ## Observation
     ``MultiDiscrete`` of 8 ints: the lattice cell ``(i, j, k, roll, pitch, yaw, spread)``
-    (grasp_rl.grid: position ``i, j, k`` times the position step, angles times the angle
+    (grasp_rl.search.grid: position ``i, j, k`` times the position step, angles times the angle
     step, spread level) and ``tried`` (1 once the grasp was executed).
 
     ## Actions
@@ -90,7 +90,7 @@ class GraspSearchEnv(gym.Env):
     mask. A masked action leaves the state unchanged (``info["invalid_action"] = True``).
 
     ## Reward
-    Moves: ``config.move_reward`` (0). Grasp: the method's reward (grasp_rl.reward): -100 for
+    Moves: ``config.move_reward`` (0). Grasp: the method's reward (grasp_rl.search.reward): -100 for
     fewer than 2 contacts, -1 without force closure, the Ferrari-Canny epsilon otherwise.
 
     ## Episode

@@ -2,10 +2,19 @@
 
 `Grasp` (grasp) and `GraspSet` (grasp_set), `save_h5`/`load_h5` in ACRONYM's HDF5 layout (hdf5),
 `save_json`/`load_json` (jsonio), `export_grasp_set` with the mesh beside the file (export),
-near-duplicate clustering (cluster), `load_grasp_file`/`save_grasp_file` by suffix (files).
+near-duplicate clustering and GraspIt!'s greedy duplicate count (cluster),
+`load_grasp_file`/`save_grasp_file` by suffix (files).
 """
 
-from grasp_rl.graspset.cluster import cluster_grasps, cluster_poses, distinct, n_distinct
+from grasp_rl.graspset.cluster import (
+    cluster_grasps,
+    cluster_poses,
+    distinct,
+    graspit_distinct,
+    max_radius,
+    n_distinct,
+    n_graspit_distinct,
+)
 from grasp_rl.graspset.errors import GraspSetError
 from grasp_rl.graspset.export import export_grasp_set
 from grasp_rl.graspset.files import load_grasp_file, save_grasp_file
@@ -28,10 +37,13 @@ __all__ = [
     "cluster_poses",
     "distinct",
     "export_grasp_set",
+    "graspit_distinct",
     "load_grasp_file",
     "load_h5",
     "load_json",
+    "max_radius",
     "n_distinct",
+    "n_graspit_distinct",
     "rigid_mask",
     "save_grasp_file",
     "save_h5",

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import trimesh
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -124,3 +126,111 @@ def distinct(
     )
     _, first = np.unique(labels, return_index=True)
     return ordered.with_grasps(ordered.grasps[k] for k in np.sort(first))
+
+
+# GraspIt!'s duplicate rule ----------------------------------------------------------------
+
+GRASPIT_THRESHOLD = 0.2
+"""GraspIt!'s distance below which two grasps count as the same grasp."""
+
+
+def max_radius(mesh_or_vertices: trimesh.Trimesh | npt.ArrayLike, com: npt.ArrayLike) -> float:
+    """The largest distance from the centre of mass `com` to a vertex of the object mesh.
+
+    mesh_or_vertices: a trimesh mesh or (V, 3) vertices, in the frame `com` is given in.
+    """
+    vertices = getattr(mesh_or_vertices, "vertices", mesh_or_vertices)
+    v = np.asarray(vertices, dtype=float).reshape(-1, 3)
+    if v.shape[0] == 0:
+        raise ValueError("the mesh has no vertices")
+    c = np.asarray(com, dtype=float).reshape(3)
+    if not (np.all(np.isfinite(v)) and np.all(np.isfinite(c))):
+        raise ValueError("vertices and com must be finite")
+    return float(np.sqrt(np.max(np.sum((v - c) ** 2, axis=1))))
+
+
+def _graspit_scores(
+    pos_a: np.ndarray, rot_a: np.ndarray, pos_b: np.ndarray, rot_b: np.ndarray, radius: float
+) -> np.ndarray:
+    """(A, B) GraspIt! distances max(|dt| / radius, 0.5 angle / pi) between two pose lists.
+
+    pos: (n, 3) palm positions; rot: (n, 9) flattened palm rotations.
+    """
+    dt = np.linalg.norm(pos_a[:, None, :] - pos_b[None, :, :], axis=2)  # (A, B)
+    # tr(Ra^T Rb) = 1 + 2 cos(angle): the elementwise product of the flattened rotations.
+    cos = np.clip((rot_a @ rot_b.T - 1.0) / 2.0, -1.0, 1.0)
+    return np.maximum(dt / radius, 0.5 * np.arccos(cos) / math.pi)
+
+
+def graspit_distinct(
+    transforms: npt.ArrayLike, max_radius: float, threshold: float = GRASPIT_THRESHOLD
+) -> np.ndarray:
+    """Indices (ascending, int64) of the grasps GraspIt! keeps as distinct, counting greedily.
+
+    Grasps are taken in the order given; one is a duplicate of an already kept grasp when
+    max(|dt| / max_radius, 0.5 * angle / pi) < threshold, where |dt| is the distance between
+    the palm positions and angle (in [0, pi]) the geodesic angle between the palm rotations
+    of the (N, 4, 4) palm-in-object transforms; otherwise it is kept. The result depends on
+    the order (a chain a~b, b~c with a and c apart keeps a and c), not on a rigid motion
+    applied to all the poses. max_radius: the object's size (see `max_radius`), metres.
+    """
+    t = np.asarray(transforms, dtype=float).reshape(-1, 4, 4)
+    radius = float(max_radius)
+    if not (math.isfinite(radius) and radius > 0.0):
+        raise ValueError(f"max_radius must be finite and > 0, got {radius}")
+    threshold = float(threshold)
+    if math.isnan(threshold):
+        raise ValueError("threshold must be a number, got NaN")
+    n = t.shape[0]
+    if not np.all(np.isfinite(t)):
+        raise ValueError("transforms must be finite")
+    pos = t[:, :3, 3]
+    rot = t[:, :3, :3].reshape(n, 9)
+    kept = np.zeros(n, dtype=bool)
+    kept_pos = np.empty((n, 3))
+    kept_rot = np.empty((n, 9))
+    n_kept = 0
+    block, chunk = 256, 4096  # (block, chunk) score arrays: a few MB at most
+    for start in range(0, n, block):
+        stop = min(start + block, n)
+        p, r = pos[start:stop], rot[start:stop]
+        # Duplicates of the grasps kept from earlier blocks...
+        dup = np.zeros(stop - start, dtype=bool)
+        for k in range(0, n_kept, chunk):
+            end = min(k + chunk, n_kept)
+            scores = _graspit_scores(p, r, kept_pos[k:end], kept_rot[k:end], radius)
+            dup |= np.any(scores < threshold, axis=1)
+        # ...then greedily within the block: each grasp kept here rules out its later neighbours.
+        near = _graspit_scores(p, r, p, r, radius) < threshold
+        for j in range(stop - start):
+            if dup[j]:
+                continue
+            kept[start + j] = True
+            dup[j + 1 :] |= near[j, j + 1 :]
+        new = np.flatnonzero(kept[start:stop]) + start
+        kept_pos[n_kept : n_kept + new.size] = pos[new]
+        kept_rot[n_kept : n_kept + new.size] = rot[new]
+        n_kept += new.size
+    return np.flatnonzero(kept).astype(np.int64)
+
+
+def n_graspit_distinct(
+    grasps_or_transforms: GraspSet | Iterable[Grasp] | npt.ArrayLike,
+    max_radius: float,
+    threshold: float = GRASPIT_THRESHOLD,
+) -> int:
+    """Number of grasps GraspIt! counts as distinct (`graspit_distinct`), in the order given.
+
+    grasps_or_transforms: a `GraspSet`, grasps, or (N, 4, 4) palm-in-object transforms.
+    """
+    if isinstance(grasps_or_transforms, GraspSet):
+        items: Any = grasps_or_transforms.grasps
+    elif isinstance(grasps_or_transforms, np.ndarray):
+        items = grasps_or_transforms
+    else:
+        items = list(grasps_or_transforms)
+    if len(items) and isinstance(items[0], Grasp):
+        transforms = np.array([g.transform for g in items]).reshape(-1, 4, 4)
+    else:
+        transforms = np.asarray(items, dtype=float).reshape(-1, 4, 4)
+    return int(graspit_distinct(transforms, max_radius, threshold).size)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from grasp_rl.errors import GraspRLError
+from grasp_rl.core.errors import GraspRLError
 
 
 class GraspSetError(GraspRLError):

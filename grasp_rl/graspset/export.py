@@ -9,7 +9,7 @@ from pathlib import Path
 
 import trimesh
 
-from grasp_rl.atomic import atomic_write
+from grasp_rl.core.atomic import atomic_write
 from grasp_rl.graspset.errors import GraspSetError
 from grasp_rl.graspset.grasp_set import GraspSet
 from grasp_rl.graspset.hdf5 import save_h5

@@ -33,7 +33,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from grasp_rl.atomic import atomic_write
+from grasp_rl.core.atomic import atomic_write
 from grasp_rl.graspset.errors import GraspSetError
 from grasp_rl.graspset.grasp import HOLD_DIRECTIONS, JOINT_NAMES, Contacts, Grasp, rigid_mask
 from grasp_rl.graspset.grasp_set import GraspSet

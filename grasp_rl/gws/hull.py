@@ -30,7 +30,7 @@ MAX_MINKOWSKI_POINTS = 10_000
 
 The 6-D hull of the sum has very many facets: on one core, 3 contacts with 8 edges (9 points
 each with the zero wrench, 729) take ~0.3-0.9 s, 4 contacts (6561) ~5-9 s, 5 contacts (59049)
-~45-90 s. The default admits up to 4 hard contacts with 8 edges (scripts/bench_gws.py)."""
+~45-90 s. The default admits up to 4 hard contacts with 8 edges (scripts/bench/bench_gws.py)."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -24,7 +24,7 @@ import math
 
 import mujoco
 
-from grasp_rl.paths import HAND_XML
+from grasp_rl.core.paths import HAND_XML
 
 __all__ = [
     "XML_PATH",

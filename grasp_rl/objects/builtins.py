@@ -1,6 +1,6 @@
 """The shipped built-in objects: `assets/objects/builtins.json` and the meshes it names.
 
-The files are made by `scripts/make_objects.py` from `grasp_rl.objects.catalog`; loading one
+The files are made by `scripts/assets/make_objects.py` from `grasp_rl.objects.catalog`; loading one
 reads a few small STL files (the mesh and its convex parts) and needs no CoACD.
 """
 
@@ -12,10 +12,10 @@ from functools import cache
 
 import trimesh
 
-from grasp_rl.errors import ObjectLoadError
+from grasp_rl.core.errors import ObjectLoadError
+from grasp_rl.core.paths import OBJECTS_DIR
 from grasp_rl.objects.mass import mass_properties
 from grasp_rl.objects.model import GraspObject
-from grasp_rl.paths import OBJECTS_DIR
 
 METADATA_FILE = OBJECTS_DIR / "builtins.json"
 
@@ -44,7 +44,7 @@ def _metadata() -> dict[str, BuiltinInfo]:
     except (OSError, ValueError) as exc:
         raise ObjectLoadError(
             f"cannot read the built-in objects' metadata {METADATA_FILE} ({exc}); "
-            "regenerate it with scripts/make_objects.py"
+            "regenerate it with scripts/assets/make_objects.py"
         ) from None
     return {
         e["name"]: BuiltinInfo(
@@ -83,7 +83,7 @@ def _read_stl(relative: str) -> trimesh.Trimesh:
     except (OSError, ValueError) as exc:
         raise ObjectLoadError(
             f"built-in mesh {path} is missing or unreadable ({exc}); "
-            "regenerate it with scripts/make_objects.py"
+            "regenerate it with scripts/assets/make_objects.py"
         ) from None
 
 

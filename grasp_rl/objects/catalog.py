@@ -1,6 +1,6 @@
 """What the built-in objects are: how each mesh is made, its mass, friction and description.
 
-`scripts/make_objects.py` turns this catalogue into the files under `assets/objects/`; the
+`scripts/assets/make_objects.py` turns this catalogue into the files under `assets/objects/`; the
 loader reads those files only. Masses are those of the everyday objects (a ceramic mug, an
 empty plastic handset, a full half-litre bottle); the density is derived from each mesh's
 volume so that the mesh weighs that much.
@@ -28,7 +28,7 @@ class BuiltinSpec:
     description: str
     friction: float = DEFAULT_FRICTION
     decomposition: DecompositionParams = field(default_factory=DecompositionParams)
-    """How the convex parts are made (by scripts/make_objects.py, never at load time)."""
+    """How the convex parts are made (by scripts/assets/make_objects.py, never at load time)."""
 
 
 BUILTINS: tuple[BuiltinSpec, ...] = (

@@ -3,7 +3,7 @@
 A convex mesh is its own single part. A concave one is split by CoACD (Wei et al.,
 "Approximate convex decomposition for 3D meshes with collision-aware concavity and tree
 search", SIGGRAPH 2022). CoACD takes seconds, so the parts are cached on disk under
-`grasp_rl.paths.cache_dir()` (env var GRASP_RL_CACHE), keyed by a hash of the mesh's vertices
+`grasp_rl.core.paths.cache_dir()` (env var GRASP_RL_CACHE), keyed by a hash of the mesh's vertices
 and faces and of the parameters, and written atomically so that concurrent runs never read
 a half-written file.
 """
@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from grasp_rl.core.paths import cache_dir
 from grasp_rl.objects.hull import QhullError, convex_hull, hull_volume
-from grasp_rl.paths import cache_dir
 
 _CACHE_FORMAT = 1
 

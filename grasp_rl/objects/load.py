@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from grasp_rl.errors import ObjectLoadError
+from grasp_rl.core.errors import ObjectLoadError
 from grasp_rl.objects.builtins import builtin_info, builtin_names, load_builtin
 from grasp_rl.objects.decompose import DecompositionParams, convex_parts
 from grasp_rl.objects.hull import hull_volume

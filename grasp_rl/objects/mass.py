@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from grasp_rl.errors import ObjectLoadError
+from grasp_rl.core.errors import ObjectLoadError
 from grasp_rl.objects.hull import convex_hull
 
 DEFAULT_DENSITY = 500.0

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from grasp_rl.errors import ObjectLoadError
+from grasp_rl.core.errors import ObjectLoadError
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".glb", ".gltf", ".off")
 """File types read by `read_mesh` (a GLB or glTF scene is flattened into one mesh)."""

@@ -2,7 +2,7 @@
 
 Every builder returns a mesh already in the object frame: resting on its bottom face at z = 0,
 z up, the centre of the bottom face at x = y = 0 (checked by the tests, not assumed). Sizes are
-those of the everyday objects they stand for, in metres. `scripts/make_objects.py` runs these
+those of the everyday objects they stand for, in metres. `scripts/assets/make_objects.py` runs these
 once and ships the result under `assets/objects/`; nothing here runs when an object is loaded.
 """
 

@@ -29,13 +29,13 @@ import numpy as np
 
 from grasp_rl.agents import TDLambdaAgent
 from grasp_rl.agents.cascade import CascadeAgent
-from grasp_rl.configio import save_toml
+from grasp_rl.core.configio import save_toml
+from grasp_rl.core.errors import ConfigError
 from grasp_rl.env import GraspSearchEnv
-from grasp_rl.errors import ConfigError
-from grasp_rl.evaluation import GraspCollector
 from grasp_rl.graspset import GraspSet, load_h5
-from grasp_rl.grid import Grid, GridConfig
 from grasp_rl.objects.model import GraspObject
+from grasp_rl.search.evaluation import GraspCollector
+from grasp_rl.search.grid import Grid, GridConfig
 from grasp_rl.training import rundir
 from grasp_rl.training.config import TrainConfig
 from grasp_rl.training.run import (

@@ -7,10 +7,10 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from grasp_rl.agents import EpsilonSchedule, TDLambdaConfig
+from grasp_rl.core.errors import ConfigError
 from grasp_rl.env import EnvConfig
-from grasp_rl.errors import ConfigError
-from grasp_rl.grid import GridConfig
-from grasp_rl.reward import RewardConfig
+from grasp_rl.search.grid import GridConfig
+from grasp_rl.search.reward import RewardConfig
 
 Method = Literal["td-lambda", "brute-force", "cascade"]
 METHODS: tuple[str, ...] = ("td-lambda", "brute-force", "cascade")

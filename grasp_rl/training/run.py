@@ -19,16 +19,16 @@ import numpy as np
 from tqdm import tqdm
 
 from grasp_rl.agents import CutoffEvent, TDLambdaAgent, load_state, save_state
-from grasp_rl.atomic import atomic_write
-from grasp_rl.configio import load_toml, save_toml
+from grasp_rl.core.atomic import atomic_write
+from grasp_rl.core.configio import load_toml, save_toml
+from grasp_rl.core.errors import RunDirError
 from grasp_rl.env import GraspSearchEnv
-from grasp_rl.errors import RunDirError
-from grasp_rl.evaluation import Evaluation, GraspCollector, GraspEvaluator
 from grasp_rl.graspset import GraspSet, export_grasp_set, load_h5, n_distinct
-from grasp_rl.grid import Cell, Grid
 from grasp_rl.objects import load_object
 from grasp_rl.objects.model import GraspObject
-from grasp_rl.search import brute_force
+from grasp_rl.search.brute_force import brute_force
+from grasp_rl.search.evaluation import Evaluation, GraspCollector, GraspEvaluator
+from grasp_rl.search.grid import Cell, Grid
 from grasp_rl.training import rundir
 from grasp_rl.training.config import TrainConfig
 

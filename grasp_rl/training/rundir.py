@@ -19,8 +19,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from grasp_rl.atomic import write_bytes_atomic
-from grasp_rl.errors import RunDirError
+from grasp_rl.core.atomic import write_bytes_atomic
+from grasp_rl.core.errors import RunDirError
 
 CONFIG = "config.toml"
 SUMMARY = "summary.json"

@@ -18,8 +18,8 @@ import numpy as np
 from grasp_rl.agents import QTable, TDLambdaAgent
 from grasp_rl.agents.cascade import CascadeAgent, CascadeEpisode
 from grasp_rl.env import GraspSearchEnv
-from grasp_rl.evaluation import GraspCollector
-from grasp_rl.grid import Cell
+from grasp_rl.search.evaluation import GraspCollector
+from grasp_rl.search.grid import Cell
 
 
 def _cells(data: Any) -> list[Cell]:

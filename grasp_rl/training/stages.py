@@ -16,9 +16,9 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from grasp_rl.core.errors import ConfigError
 from grasp_rl.env import GraspSearchEnv
-from grasp_rl.errors import ConfigError
-from grasp_rl.grid import Cell, GridConfig
+from grasp_rl.search.grid import Cell, GridConfig
 from grasp_rl.training.config import CascadeConfig
 
 

@@ -2,7 +2,7 @@
 
 `HandGeometry` turns the hand's collision geoms in the compiled MuJoCo model (boxes, capsules,
 cylinders, spheres, ellipsoids, meshes) into triangle meshes in each geom's own frame, and
-poses them with MuJoCo's forward kinematics (`grasp_rl.collision_kinematics.HandKinematics`):
+poses them with MuJoCo's forward kinematics (`grasp_rl.collision.kinematics.HandKinematics`):
 the open hand at a spread, or the closed hand at measured joint angles. `cone_strips` and
 `normal_arrows` draw a grasp's contacts; `table_mesh` the table top.
 """
@@ -19,8 +19,8 @@ import numpy.typing as npt
 import trimesh
 
 from grasp_rl import hand
-from grasp_rl.collision_kinematics import HandKinematics
-from grasp_rl.collision_shapes import HandGeoms
+from grasp_rl.collision.kinematics import HandKinematics
+from grasp_rl.collision.shapes import HandGeoms
 from grasp_rl.graspset import JOINT_NAMES
 from grasp_rl.gws import cone_edges
 

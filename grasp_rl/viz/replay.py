@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_rl.errors import GraspRLError
+from grasp_rl.core.errors import GraspRLError
 from grasp_rl.graspset import Grasp, GraspSet, load_h5
 from grasp_rl.viz import paths
 from grasp_rl.viz.geometry import HandGeometry

@@ -11,7 +11,7 @@ What is logged (entity paths and timelines: `grasp_rl.viz.paths`):
   the closed hand from the executor's joint angles, contacts, normals, friction cones, and the
   trial's ε and reward.
 
-Detail is what makes a recording large, so it is bounded (scripts/bench_rerun.py measures the
+Detail is what makes a recording large, so it is bounded (scripts/bench/bench_rerun.py measures the
 cost); the series and events are cheap and always complete. Series are buffered and sent in
 columns every `flush_every` episodes and on `close()`.
 
@@ -34,12 +34,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from grasp_rl.errors import ConfigError, OutputError
+from grasp_rl.core.errors import ConfigError, OutputError
 from grasp_rl.viz import paths
 from grasp_rl.viz.geometry import HandGeometry
 
 if TYPE_CHECKING:
-    from grasp_rl.evaluation import Evaluation
+    from grasp_rl.search.evaluation import Evaluation
     from grasp_rl.training.run import EpisodeRecord, TrainingRun
 
 TRAIN_RRD = "train.rrd"

@@ -18,7 +18,7 @@ import time
 import urllib.parse
 from pathlib import Path
 
-from grasp_rl.errors import GraspRLError
+from grasp_rl.core.errors import GraspRLError
 
 HOST = "127.0.0.1"
 WEB_PORT = 9090

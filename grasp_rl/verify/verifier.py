@@ -1,0 +1,269 @@
+"""Physical verification of a grasp set: lift every grasp and hold it against gravity.
+
+Per grasp, from a fresh state each time (so results are deterministic and independent of the
+order and of the number of worker processes):
+
+1. the lift test: `GraspExecutor.execute(transform, spread, lift=True)` gives `lift_ok`; its
+   contacts, scored by `grasp_rl.search.evaluation.score_outcome`, re-simulate the stored ε;
+2. the hold test (`grasp_rl.sim.hold`, as DexGraspNet validates grasps): with the hand closed,
+   gravity pulls along +x, -x, +y, -y, +z, -z of the object frame in turn (`HOLD_DIRECTIONS`),
+   for 1 s each, without the table.
+
+What is written back into a grasp (`Verification.applied_to`): ``hold`` (6,) bool per
+direction; ``object_in_gripper`` = 1.0 when the object is held in all six directions, else 0.0
+(DexGraspNet counts a grasp valid only when all six hold; the per-direction detail is in
+``hold``); ``lift_ok``.
+
+The object comes from the grasp file: its mesh beside the file, with the file's mass, centre
+of mass and friction (`verification_object`). Many grasps run in worker processes, one
+`GraspExecutor` per process, built once (`verify_grasps`).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import dataclasses
+import multiprocessing
+import os
+import signal
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from grasp_rl.graspset import HOLD_DIRECTIONS, Grasp, GraspSet
+from grasp_rl.objects.model import GraspObject
+from grasp_rl.search.evaluation import score_outcome
+from grasp_rl.sim.executor import ExecutorSettings, GraspExecutor
+from grasp_rl.sim.hold import HoldSettings, hold_test
+from grasp_rl.verify.rebuild import verification_object
+
+__all__ = [
+    "DIRECTIONS",
+    "GraspVerifier",
+    "Verification",
+    "VerifyResult",
+    "VerifySettings",
+    "apply_verifications",
+    "default_workers",
+    "verification_object",
+    "verify_grasps",
+]
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+DIRECTIONS = np.array(
+    [(1.0 if d[0] == "+" else -1.0) * np.eye(3)[_AXES[d[1]]] for d in HOLD_DIRECTIONS]
+)
+"""(6, 3) unit pull directions in the object frame, in the order of `HOLD_DIRECTIONS`."""
+
+
+@dataclass(frozen=True)
+class VerifySettings:
+    """How grasps are verified."""
+
+    hold: HoldSettings = field(default_factory=HoldSettings)
+    executor: ExecutorSettings | None = None
+    """Executor settings; None: the defaults, which are what `grasp-rl train` uses."""
+
+
+@dataclass(frozen=True, eq=False)
+class Verification:
+    """What re-simulating one grasp found."""
+
+    lift_ok: bool
+    hold: np.ndarray
+    """(6,) bool, held per direction of `HOLD_DIRECTIONS`."""
+    hold_displacement: np.ndarray
+    """(6,) largest object displacement relative to the palm per direction, metres."""
+    epsilon: float
+    """ε of the re-simulated contacts."""
+    n_contacts: int
+    """Contacts of the re-simulated grasp."""
+    steps: int = 0
+    """Physics steps used: two closings, the lift and the six holds."""
+
+    @property
+    def object_in_gripper(self) -> float:
+        """1.0 when the object is held in all six directions, else 0.0."""
+        return 1.0 if bool(np.all(self.hold)) else 0.0
+
+    def reproduces(self, grasp: Grasp) -> bool:
+        """Whether the re-simulation gave the grasp's stored ε and contact count exactly."""
+        return self.epsilon == grasp.epsilon and self.n_contacts == len(grasp.contacts)
+
+    def applied_to(self, grasp: Grasp) -> Grasp:
+        """`grasp` with this verification's lift_ok, hold and object_in_gripper."""
+        return dataclasses.replace(
+            grasp,
+            lift_ok=self.lift_ok,
+            hold=self.hold.copy(),
+            object_in_gripper=self.object_in_gripper,
+        )
+
+
+class GraspVerifier:
+    """Verifies grasps on one object; build once (it compiles the scene), call many times."""
+
+    def __init__(self, obj: GraspObject, settings: VerifySettings | None = None) -> None:
+        self.obj = obj
+        self.settings = settings if settings is not None else VerifySettings()
+        self.executor = GraspExecutor(obj, settings=self.settings.executor)
+
+    def verify(self, transform: npt.ArrayLike, spread: float) -> Verification:
+        """Lift test, ε and the six-direction hold test of one grasp."""
+        lifted = self.executor.execute(transform, spread, lift=True)
+        _, info = score_outcome(lifted, self.obj)
+        held = hold_test(self.executor, transform, spread, DIRECTIONS, self.settings.hold)
+        return Verification(
+            lift_ok=bool(lifted.lift_ok),
+            hold=held.held,
+            hold_displacement=held.displacement,
+            epsilon=float(info["epsilon"]),
+            n_contacts=lifted.n_contacts,
+            steps=lifted.steps + held.outcome.steps + held.steps,
+        )
+
+
+@dataclass
+class VerifyResult:
+    """The verifications of one `verify_grasps` call."""
+
+    results: dict[int, Verification]
+    """By grasp index into the set (only the grasps verified)."""
+    interrupted: bool
+    workers: int
+    wall_time_s: float
+
+
+def default_workers() -> int:
+    """The CPU cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+# -- worker processes -------------------------------------------------------------------------
+_WORKER: GraspVerifier | None = None
+
+
+@contextlib.contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """SIGINT blocked while worker processes start. They inherit the mask, so a Ctrl-C (sent
+    to the whole process group) cannot kill one during its imports; here it waits and is
+    handled once unblocked. Starting a spawned worker blocks until the worker has read its
+    arguments, so this lasts as long as the workers take to start."""
+    if not hasattr(signal, "pthread_sigmask"):  # not POSIX
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _init_worker(obj: GraspObject, settings: VerifySettings) -> None:
+    global _WORKER
+    # Ctrl-C goes to the whole process group: the parent handles it and stops handing out work.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _WORKER = GraspVerifier(obj, settings)
+
+
+def _verify_in_worker(index: int, transform: np.ndarray, spread: float) -> tuple[int, Verification]:
+    assert _WORKER is not None, "worker not initialised"
+    return index, _WORKER.verify(transform, spread)
+
+
+def verify_grasps(
+    grasps: GraspSet | Iterable[Grasp],
+    obj: GraspObject,
+    *,
+    indices: Iterable[int] | None = None,
+    workers: int = 1,
+    settings: VerifySettings | None = None,
+    on_result: Callable[[int, Verification], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> VerifyResult:
+    """Verify the grasps at `indices` (default: all) of `grasps` on `obj`.
+
+    workers: 1 runs in this process; more run that many processes (started with "spawn"), each
+        building its `GraspVerifier` once. Results do not depend on it. (With "spawn" a
+        script that calls this needs the ``if __name__ == "__main__":`` guard.)
+    on_result(index, verification): called in this process as each grasp finishes.
+    should_stop(): polled between results; once it returns True no new grasp starts, the
+        grasps already running are finished and kept, and the result says `interrupted`.
+    """
+    gs = list(grasps)
+    todo = list(range(len(gs))) if indices is None else [int(i) for i in indices]
+    if any(not 0 <= i < len(gs) for i in todo):
+        raise ValueError(f"grasp indices must lie in [0, {len(gs)})")
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    settings = settings if settings is not None else VerifySettings()
+    workers = max(1, min(workers, len(todo)))
+    stop = should_stop if should_stop is not None else (lambda: False)
+    results: dict[int, Verification] = {}
+
+    def keep(index: int, verification: Verification) -> None:
+        results[index] = verification
+        if on_result is not None:
+            on_result(index, verification)
+
+    t0 = time.perf_counter()
+    interrupted = False
+    if workers == 1 and todo:
+        verifier = GraspVerifier(obj, settings)
+        for i in todo:
+            if stop():
+                interrupted = True
+                break
+            keep(i, verifier.verify(gs[i].transform, gs[i].spread))
+    elif todo:
+        interrupted = _in_pool(gs, todo, obj, settings, workers, keep, stop)
+    return VerifyResult(results, interrupted, workers, time.perf_counter() - t0)
+
+
+def _in_pool(
+    gs: list[Grasp],
+    todo: list[int],
+    obj: GraspObject,
+    settings: VerifySettings,
+    workers: int,
+    keep: Callable[[int, Verification], None],
+    stop: Callable[[], bool],
+) -> bool:
+    # "spawn": a forked child would inherit this process's threads' locks (tqdm, BLAS).
+    context = multiprocessing.get_context("spawn")
+    pool = cf.ProcessPoolExecutor(
+        workers, mp_context=context, initializer=_init_worker, initargs=(obj, settings)
+    )
+    interrupted = False
+    try:
+        with _sigint_blocked():  # the workers start now
+            pending = {
+                pool.submit(_verify_in_worker, i, gs[i].transform, gs[i].spread) for i in todo
+            }
+        while pending:
+            done, pending = cf.wait(pending, timeout=0.1, return_when=cf.FIRST_COMPLETED)
+            for future in done:
+                if not future.cancelled():
+                    keep(*future.result())
+            if not interrupted and stop():
+                interrupted = True
+                for future in pending:
+                    future.cancel()  # what already runs finishes and is kept
+    finally:
+        # On an error, or a second Ctrl-C, drop what has not started.
+        pool.shutdown(wait=True, cancel_futures=True)
+    return interrupted
+
+
+def apply_verifications(grasp_set: GraspSet, results: dict[int, Verification]) -> GraspSet:
+    """A copy of `grasp_set` with the verified grasps updated; the others unchanged."""
+    return grasp_set.with_grasps(
+        results[i].applied_to(g) if i in results else g for i, g in enumerate(grasp_set)
+    )
