@@ -9,7 +9,7 @@ learners builds one `QTable`, `EligibilityTraces` and `ValueCutoff` per learner)
 - `EpsilonSchedule`: ε per episode (constant, linear, exponential).
 - `TDLambdaAgent` / `TDLambdaConfig`: SARSA(λ) or Watkins' Q(λ) built from them.
 - `CascadeAgent`: a translation and a rotation learner (two `TDLambdaAgent`s) in turns.
-- `save_state` / `load_state`: checkpoints as `.npz` + JSON, no pickle.
+- `Agent`: what the training loop needs of any agent (`grasp_rl.agents.protocol`).
 """
 
 from grasp_rl.agents.cascade import CascadeAgent
@@ -18,7 +18,7 @@ from grasp_rl.agents.cutoff import ValueCutoff
 from grasp_rl.agents.exceptions import NoActionAvailable
 from grasp_rl.agents.qtable import QTable
 from grasp_rl.agents.schedules import EpsilonSchedule
-from grasp_rl.agents.serialize import decode_keys, encode_keys, load_state, save_state
+from grasp_rl.agents.serialize import decode_keys, encode_keys
 from grasp_rl.agents.td_lambda import AgentCounters, CutoffEvent, TDLambdaAgent
 from grasp_rl.agents.traces import EligibilityTraces
 
@@ -35,6 +35,4 @@ __all__ = [
     "ValueCutoff",
     "decode_keys",
     "encode_keys",
-    "load_state",
-    "save_state",
 ]

@@ -65,7 +65,7 @@ simulator is imported here.
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Hashable, Iterator
+from collections.abc import Generator, Hashable, Iterator, Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -84,7 +84,8 @@ from grasp_rl.agents.cascade_states import (
     translation_state,
 )
 from grasp_rl.agents.config import TDLambdaConfig
-from grasp_rl.agents.td_lambda import CutoffEvent, TDLambdaAgent
+from grasp_rl.agents.protocol import CutoffEvent, TableStats
+from grasp_rl.agents.td_lambda import TDLambdaAgent
 from grasp_rl.search.grid import Cell
 
 __all__ = [
@@ -197,6 +198,7 @@ class CascadeAgent:
         long_steps: int = 6,
         backstep_reward: float = -1.0,
         seed: int | None = None,
+        world: SearchWorld | None = None,
     ) -> None:
         for name, value in (
             ("translation_steps", translation_steps),
@@ -220,7 +222,12 @@ class CascadeAgent:
             _Learner("translation", TRANSLATIONS, self.translation, int(translation_steps)),
             _Learner("rotation", ROTATIONS, self.rotation, int(rotation_steps)),
         )
-        self.counters = CascadeCounters()
+        self.tally = CascadeCounters()
+        self.world = world
+        """Where `begin_episode` / `step` episodes run (the env the loop steps): the cascade
+        reads its lattice, its current cell and the masks of neighbouring cells from it."""
+        self.last_episode: CascadeEpisode | None = None
+        self._steps: Generator[int, Any, None] | None = None
 
     # -- sizes ---------------------------------------------------------------------------
     @property
@@ -237,46 +244,140 @@ class CascadeAgent:
 
     # -- an episode ----------------------------------------------------------------------
     def run_episode(self, world: SearchWorld) -> CascadeEpisode:
-        """Run one episode from the world's current cell (reset it first)."""
+        """Run one episode from the world's current cell (reset it first), stepping the
+        world itself."""
         if world.cell is None:
             raise RuntimeError("the world has no current cell: reset it first")
         ep = CascadeEpisode(path=[world.cell], long_steps=[], outcome="long-step-limit")
+        steps = self._episode(world, ep)
+        try:
+            action = next(steps)
+            while True:
+                action = steps.send(world.step(action))
+        except StopIteration:
+            pass
+        return ep
+
+    # -- the Agent protocol (grasp_rl.agents.protocol) ----------------------------------
+    def begin_episode(self, observation: np.ndarray, info: Mapping[str, Any]) -> int | None:
+        """Start an episode in the bound world's current cell; the first env action."""
+        world = self._bound()
+        self.end_episode()
+        self.last_episode = CascadeEpisode(
+            path=[world.cell], long_steps=[], outcome="long-step-limit"
+        )
+        self._steps = self._episode(world, self.last_episode)
+        return self._advance(None)
+
+    def step(
+        self,
+        reward: float,
+        observation: np.ndarray,
+        info: Mapping[str, Any],
+        terminated: bool,
+        truncated: bool,
+    ) -> int | None:
+        """The outcome of the last env action; the next env action or None (episode over).
+        The cascade ends its episodes by its own limits (long steps, moves per long step);
+        a truncation by the env ends it too."""
+        if self._steps is None:
+            raise RuntimeError("step() called outside an episode: call begin_episode() first")
+        if truncated and not terminated:
+            self.end_episode()
+            return None
+        return self._advance((observation, reward, terminated, truncated, info))
+
+    def end_episode(self) -> None:
+        """Abandon the running episode, if any (its learners close their episodes)."""
+        if self._steps is not None:
+            self._steps.close()  # runs the episode's bookkeeping (GeneratorExit)
+            self._steps = None
+
+    def _advance(self, result: Any) -> int | None:
+        assert self._steps is not None
+        try:
+            return next(self._steps) if result is None else self._steps.send(result)
+        except StopIteration:
+            self._steps = None
+            return None
+
+    def _bound(self) -> SearchWorld:
+        if self.world is None:
+            raise RuntimeError("the cascade needs its world for episodes: CascadeAgent(world=env)")
+        if self.world.cell is None:
+            raise RuntimeError("the world has no current cell: reset it first")
+        return self.world
+
+    @property
+    def exploration(self) -> float:
+        return self.epsilon
+
+    @property
+    def last_cutoff(self) -> CutoffEvent | None:
+        ep = self.last_episode
+        return None if ep is None else ep.cutoff
+
+    def tables(self) -> dict[str, TableStats]:
+        return {
+            name: TableStats(a.table.entries, a.table.n_states, a.table.nbytes)
+            for name, a in self.learners.items()
+        }
+
+    def counters(self) -> dict[str, Any]:
+        c = self.tally
+        return {
+            "cutoffs": self.rotation.counters.cutoffs,
+            "exhausted_translation_goals": c.exhausted,
+            "outcomes": dict(sorted(c.outcomes.items())),
+            "long_step_ends": dict(sorted(c.long_step_ends.items())),
+        }
+
+    # -- an episode, as a generator of env actions ---------------------------------------
+    def _episode(self, world: SearchWorld, ep: CascadeEpisode) -> Generator[int, Any, None]:
+        """Yield the env actions of one episode; each yield receives the env's step result
+        ``(obs, reward, terminated, truncated, info)``."""
         goal: list[Hashable | None] = [None, None]  # state at its last done, while it holds
         declared: list[tuple[Hashable, Cell]] = []  # translation goals of this episode
         visited: tuple[set, set] = (set(), set())  # each learner's states this episode
         active = 0
-        for _ in range(self.long_step_limit):
-            learner, other = self._learners[active], self._learners[1 - active]
-            moves, end = self._long_step(world, learner, ep, visited[active])
-            ep.long_steps.append((learner.name, moves, end))
-            self.counters.long_steps += 1
-            ends = self.counters.long_step_ends
-            ends[end] = ends.get(end, 0) + 1
-            if end != "goal":
-                ep.outcome = end
-                break
-            here = learner.encode(world, world.cell)
-            goal[active] = here
-            if learner is self._learners[0]:
-                declared.append((here, world.cell))
-            if goal[1 - active] is not None and other.encode(world, world.cell) == goal[1 - active]:
-                self._grasp(world, ep)
-                break
-            goal[1 - active] = None  # disturbed (or not active yet): it acts next
-            active = 1 - active
-        if ep.outcome != "grasp":
-            for x in self._learners:
-                if x.agent.in_episode:
-                    x.agent.end_episode()
-        self.counters.episodes += 1
-        self.counters.outcomes[ep.outcome] = self.counters.outcomes.get(ep.outcome, 0) + 1
-        for state, cell in declared:
-            self._cut_exhausted(world, state, cell)
-        return ep
+        try:
+            for _ in range(self.long_step_limit):
+                learner, other = self._learners[active], self._learners[1 - active]
+                moves, end = yield from self._long_step(world, learner, ep, visited[active])
+                ep.long_steps.append((learner.name, moves, end))
+                self.tally.long_steps += 1
+                ends = self.tally.long_step_ends
+                ends[end] = ends.get(end, 0) + 1
+                if end != "goal":
+                    ep.outcome = end
+                    break
+                here = learner.encode(world, world.cell)
+                goal[active] = here
+                if learner is self._learners[0]:
+                    declared.append((here, world.cell))
+                other_goal = goal[1 - active]
+                if other_goal is not None and other.encode(world, world.cell) == other_goal:
+                    yield from self._grasp(world, ep)
+                    return
+                goal[1 - active] = None  # disturbed (or not active yet): it acts next
+                active = 1 - active
+        except GeneratorExit:  # the loop abandoned the episode
+            ep.outcome = "truncated"
+            raise
+        finally:
+            if ep.outcome != "grasp":
+                for x in self._learners:
+                    if x.agent.in_episode:
+                        x.agent.end_episode()
+            self.tally.episodes += 1
+            outcomes = self.tally.outcomes
+            outcomes[ep.outcome] = outcomes.get(ep.outcome, 0) + 1
+            for state, cell in declared:
+                self._cut_exhausted(world, state, cell)
 
     def _long_step(
         self, world: SearchWorld, learner: _Learner, ep: CascadeEpisode, visited: set
-    ) -> tuple[int, LongStepEnd]:
+    ) -> Generator[int, Any, tuple[int, LongStepEnd]]:
         """Let `learner` act until it chooses done or fails; (moves made, how it ended)."""
         agent, cell = learner.agent, world.cell
         state, mask = learner.encode(world, cell), learner.mask(world, cell)
@@ -292,7 +393,7 @@ class CascadeAgent:
             if moves == learner.limit:
                 agent.end_episode()  # truncated, as an episode after its last move
                 return moves, "step-limit"
-            _, reward, _, _, _ = world.step(indices[action])
+            _, reward, _, _, _ = yield indices[action]
             moves += 1
             if world.cell != ep.path[-1]:
                 ep.path.append(world.cell)
@@ -304,8 +405,8 @@ class CascadeAgent:
             action = agent.step(reward, state, learner.mask(world, world.cell), False)
         return moves, "dead-end" if action is None else "goal"
 
-    def _grasp(self, world: SearchWorld, ep: CascadeEpisode) -> None:
-        _, reward, terminated, _, info = world.step(world.grasp_action)
+    def _grasp(self, world: SearchWorld, ep: CascadeEpisode) -> Generator[int, Any, None]:
+        _, reward, terminated, _, info = yield world.grasp_action
         if not terminated:
             raise RuntimeError("the world's grasp action did not end the episode")
         self.translation.step(reward, None, None, True)
@@ -313,7 +414,7 @@ class CascadeAgent:
         ep.outcome, ep.reward, ep.info = "grasp", float(reward), info
         ep.cutoff = self.rotation.last_cutoff
         ep.episode_return += reward
-        self.counters.grasps += 1
+        self.tally.grasps += 1
 
     def _cut_exhausted(self, world: SearchWorld, state: Hashable, cell: Cell) -> None:
         """Remove the translation goal `state` when every grasp it stands for is cut off."""
@@ -336,11 +437,11 @@ class CascadeAgent:
                     seen.add(n)
                     todo.append(n)
         self.translation.remove_action(state, self._learners[0].done)
-        self.counters.exhausted += 1
+        self.tally.exhausted += 1
 
     # -- checkpoints ---------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        counters = asdict(self.counters)
+        counters = asdict(self.tally)
         return {
             "translation": self.translation.state_dict(),
             "rotation": self.rotation.state_dict(),
@@ -351,7 +452,7 @@ class CascadeAgent:
         self.translation.load_state_dict(data["translation"])
         self.rotation.load_state_dict(data["rotation"])
         c = data["counters"]
-        self.counters = CascadeCounters(
+        self.tally = CascadeCounters(
             episodes=int(c["episodes"]),
             long_steps=int(c["long_steps"]),
             grasps=int(c["grasps"]),

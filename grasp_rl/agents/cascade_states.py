@@ -23,7 +23,7 @@ DONE = "done"
 LEARNERS: tuple[str, str] = ("translation", "rotation")
 _AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
 
-Outcome = Literal["grasp", "step-limit", "long-step-limit", "dead-end"]
+Outcome = Literal["grasp", "step-limit", "long-step-limit", "dead-end", "truncated"]
 LongStepEnd = Literal["goal", "step-limit", "dead-end"]
 
 

@@ -1,7 +1,6 @@
-"""Plain-data checkpoints: state keys as integer arrays, trees of dicts as `.npz` + JSON.
+"""Q-table states in checkpoints: state keys and (state, action) pairs as integer arrays.
 
-Nothing here can run code on load: arrays are read with ``allow_pickle=False`` and
-everything else is JSON.
+The tree of a whole checkpoint is written by `grasp_rl.core.checkpoint`.
 
 States are hashable keys. For a checkpoint they must be flat tuples of ints and bools of
 one length per table (what a discretised environment state is); `encode_keys` stores them
@@ -10,15 +9,10 @@ as an (n, length) int64 array plus a per-column flag that restores bools as bool
 
 from __future__ import annotations
 
-import json
 from collections.abc import Hashable, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-_ARRAY_TAG = "__array__"
-_META = "__meta__"
 
 
 def encode_keys(keys: Sequence[Hashable]) -> tuple[np.ndarray, np.ndarray]:
@@ -73,61 +67,3 @@ def decode_pairs(data: dict[str, Any]) -> dict[tuple[Hashable, int], float]:
     if not len(states) == len(actions) == len(values):
         raise ValueError("inconsistent (state, action) arrays")
     return {(s, a): v for s, a, v in zip(states, actions, values, strict=True)}
-
-
-def _child(prefix: str, name: str) -> str:
-    return f"{prefix}/{name}" if prefix else name
-
-
-def _split(tree: Any, prefix: str, arrays: dict[str, np.ndarray]) -> Any:
-    if isinstance(tree, np.ndarray):
-        if tree.dtype.hasobject:
-            raise ValueError(f"{prefix}: object arrays cannot be stored without pickle")
-        arrays[prefix] = tree
-        return {_ARRAY_TAG: prefix}
-    if isinstance(tree, dict):
-        for key in tree:
-            if not isinstance(key, str) or "/" in key or key in (_ARRAY_TAG, _META):
-                raise ValueError(f"{prefix}: {key!r} is not a usable key (a str, no '/')")
-        return {k: _split(v, _child(prefix, k), arrays) for k, v in tree.items()}
-    if isinstance(tree, list | tuple):
-        return [_split(v, _child(prefix, str(i)), arrays) for i, v in enumerate(tree)]
-    if isinstance(tree, np.generic):
-        return tree.item()
-    if tree is None or isinstance(tree, bool | int | float | str):
-        return tree
-    raise ValueError(f"{prefix}: cannot store {type(tree).__name__} in a checkpoint")
-
-
-def _join(tree: Any, arrays: Any) -> Any:
-    if isinstance(tree, dict):
-        if set(tree) == {_ARRAY_TAG}:
-            return arrays[tree[_ARRAY_TAG]]
-        return {k: _join(v, arrays) for k, v in tree.items()}
-    if isinstance(tree, list):
-        return [_join(v, arrays) for v in tree]
-    return tree
-
-
-def save_state(path: str | Path, tree: dict[str, Any]) -> None:
-    """Write a tree of dicts/lists/scalars/arrays (e.g. a `state_dict()`) to one `.npz`.
-
-    Arrays become npz members named by their path in the tree; the rest is JSON (Python's
-    json writes floats and arbitrary-size ints exactly), stored as the string member
-    ``__meta__``. Tuples come back as lists.
-    """
-    if not isinstance(tree, dict):
-        raise ValueError(f"a checkpoint is a dict at the top, got {type(tree).__name__}")
-    arrays: dict[str, np.ndarray] = {}
-    skeleton = _split(tree, "", arrays)
-    meta = np.array(json.dumps(skeleton, allow_nan=True))
-    with open(path, "wb") as f:  # a file object: np.savez would append ".npz" to a name
-        np.savez(f, **{_META: meta}, **arrays)
-
-
-def load_state(path: str | Path) -> dict[str, Any]:
-    """Read a tree written by `save_state`."""
-    with np.load(path, allow_pickle=False) as data:
-        arrays = {name: data[name] for name in data.files if name != _META}
-        skeleton = json.loads(str(data[_META]))
-    return _join(skeleton, arrays)

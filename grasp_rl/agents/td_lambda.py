@@ -38,7 +38,7 @@ from __future__ import annotations
 
 from collections.abc import Hashable, Iterable
 from dataclasses import asdict, dataclass, replace
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -47,9 +47,11 @@ from grasp_rl.agents.config import TDLambdaConfig
 from grasp_rl.agents.cutoff import ValueCutoff
 from grasp_rl.agents.exceptions import NoActionAvailable
 from grasp_rl.agents.policy import epsilon_greedy_index, greedy_index
+from grasp_rl.agents.protocol import CutoffEvent
 from grasp_rl.agents.qtable import QTable
 from grasp_rl.agents.serialize import decode_keys, decode_pairs, encode_keys, encode_pairs
 from grasp_rl.agents.traces import EligibilityTraces
+from grasp_rl.core.checkpoint import restore_rng
 
 
 @dataclass
@@ -70,16 +72,6 @@ class AgentCounters:
     """Of those, removed with a reward > 0 (the grasp's value had reached β·r)."""
     dead_ends: int = 0
     """States reached where no action was selectable."""
-
-
-class CutoffEvent(NamedTuple):
-    """A grasp pair that the value cutoff removed."""
-
-    state: Hashable
-    action: int
-    reward: float
-    q: float
-    """Its value when it was removed."""
 
 
 class TDLambdaAgent:
@@ -299,9 +291,7 @@ class TDLambdaAgent:
         self.table.initial_value = self.config.initial_q
         self.traces = EligibilityTraces.from_state_dict(data["traces"])
         self.traces.kind, self.traces.min_trace = self.config.traces, self.config.min_trace
-        bit_generator = np.random.PCG64()
-        bit_generator.state = data["rng"]
-        self._rng = np.random.Generator(bit_generator)
+        self._rng = restore_rng(data["rng"])
         self.counters = AgentCounters(**{k: int(v) for k, v in data["counters"].items()})
         self._epsilon = float(data["epsilon"])
         self.dead_end = bool(data["dead_end"])

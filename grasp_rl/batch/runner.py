@@ -25,7 +25,7 @@ from grasp_rl.batch.dataset import Dataset
 from grasp_rl.batch.errors import BatchError, RayMissingError
 from grasp_rl.batch.tasks import BatchTask
 from grasp_rl.batch.worker import INTERRUPTED, OK, TaskResult, error_line, run_task
-from grasp_rl.training.run import deferred_interrupt
+from grasp_rl.core.interrupt import deferred_interrupt
 
 DEFAULT_TASK_MEMORY_MB = 512
 """Memory a task asks Ray for. A fresh worker that trained the mug at the default settings

@@ -57,12 +57,11 @@ def plan_tasks(objects: Sequence[ObjectSource], base: TrainConfig, n_seeds: int)
     """Every object with seeds ``base.seed .. base.seed + n_seeds - 1``, object by object.
 
     Each task's config is `base` with the object's source as ``object.name`` (its scale,
-    mass and density apply to every object) and the task's seed.
+    mass and density apply to every object) and the task's seed; every task runs
+    ``base.method``.
     """
     if n_seeds < 1:
         raise ValueError(f"n_seeds must be >= 1, got {n_seeds}")
-    if base.method != "td-lambda":
-        raise ValueError(f"a batch trains with td-lambda, got method {base.method!r}")
     return [
         BatchTask(obj, seed, replace(base, object=replace(base.object, name=obj.source), seed=seed))
         for obj in objects

@@ -23,7 +23,7 @@ from grasp_rl.graspset import export_grasp_set
 from grasp_rl.objects import load_object
 from grasp_rl.objects.model import GraspObject
 from grasp_rl.training.config import TrainConfig
-from grasp_rl.training.run import TrainingRun, load_run_object
+from grasp_rl.training.run import load_run_object, start_run
 
 OK, FAILED, INTERRUPTED = "ok", "failed", "interrupted"
 MAX_ERROR_CHARS = 400
@@ -134,7 +134,7 @@ def _collect(folder: Path) -> dict[str, bytes]:
 
 
 def run_task(spec: TaskSpec, mesh: bytes | None = None) -> TaskResult:
-    """Train on one object with one seed (`TrainingRun`, no progress bar) and export its grasp
+    """Search one object with one seed (the config's method, no progress bar) and export its grasp
     set with the mesh beside it.
 
     mesh: the contents of the mesh file for an object given as a file (None for a built-in).
@@ -152,7 +152,7 @@ def run_task(spec: TaskSpec, mesh: bytes | None = None) -> TaskResult:
             obj = _load(config, mesh, mesh_name, scratch)
             run_dir = out / spec.run_dir
             run_dir.mkdir(parents=True)
-            run = TrainingRun(config, run_dir, obj=obj)
+            run = start_run(config, run_dir, obj=obj)
             summary = run.run(progress=False).summary
             grasp_file = out / spec.grasp_file
             grasp_file.parent.mkdir(parents=True, exist_ok=True)

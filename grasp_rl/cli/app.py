@@ -7,6 +7,7 @@ import sys
 import typer
 
 from grasp_rl.core.errors import GraspRLError
+from grasp_rl.core.interrupt import EXIT_INTERRUPTED
 
 app = typer.Typer(
     name="grasp-rl",
@@ -37,4 +38,4 @@ def main() -> None:
     except KeyboardInterrupt:
         # Ctrl-C outside a command's own handling (e.g. while modules load): no traceback.
         print("grasp-rl: interrupted", file=sys.stderr)
-        raise SystemExit(130) from None
+        raise SystemExit(EXIT_INTERRUPTED) from None

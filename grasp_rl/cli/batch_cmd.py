@@ -5,13 +5,14 @@ from __future__ import annotations
 import contextlib
 import sys
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
 from grasp_rl.cli.app import app
-from grasp_rl.cli.train_cmd import AGENTS, EXIT_INTERRUPTED, resolve_config
+from grasp_rl.cli.train_cmd import METHOD_OPTION, method_overrides, resolve_config
 from grasp_rl.core.errors import ConfigError
+from grasp_rl.core.interrupt import EXIT_INTERRUPTED
 
 EXIT_FAILED_TASKS = 1
 
@@ -49,7 +50,10 @@ def batch(
     episodes: Annotated[
         int | None, typer.Option(help="Episodes per run (default: as grasp-rl train).")
     ] = None,
-    agent: Annotated[str, typer.Option(help=f"Learner: {', '.join(AGENTS)}.")] = "td-lambda",
+    method: Annotated[str | None, METHOD_OPTION] = None,
+    budget: Annotated[
+        int | None, typer.Option(help="Grasp trials per run (default: as grasp-rl train).")
+    ] = None,
     no_cutoff: Annotated[
         bool, typer.Option("--no-cutoff", help="Turn the value cutoff off.")
     ] = False,
@@ -59,7 +63,7 @@ def batch(
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
-    """Train on every object with every seed, one Ray task each, into one dataset folder.
+    """Search every object with every seed (any --method), one Ray task each, into one dataset.
 
     Writes OUT/grasps/OBJECT-sSEED.h5 (mesh beside it), OUT/runs/OBJECT-sSEED/ (the run
     folder), OUT/index.json (object, seed, grasps, trials, time, status, error per task;
@@ -78,20 +82,20 @@ def batch(
     )
 
     import_ray()  # say how to install Ray before anything else
-    if agent not in AGENTS:
-        raise ConfigError(f"unknown agent {agent!r}; known: {', '.join(AGENTS)}")
     for flag, value in (("--seeds", seeds), ("--workers", workers)):
         if value is not None and value < 1:
             raise ConfigError(f"{flag} must be >= 1, got {value}")
     if task_memory is not None and not task_memory > 0:
         raise ConfigError(f"--task-memory must be > 0 MB, got {task_memory}")
-    overrides: dict[str, Any] = {"method": "td-lambda"}
+    overrides = method_overrides(method, config, no_cutoff=no_cutoff)
+    if budget is not None:
+        if budget < 1:
+            raise ConfigError(f"--budget must be >= 1 grasp trial, got {budget}")
+        overrides["budget"] = budget
     if episodes is not None:
         overrides["episodes"] = episodes
     if seed is not None:
         overrides["seed"] = seed
-    if no_cutoff:
-        overrides["agent"] = {"cutoff": False}
     base = resolve_config(config, overrides)
     tasks = plan_tasks(expand_objects(objects), base, seeds)
     dataset = Dataset.open(out, base)

@@ -23,9 +23,8 @@ from grasp_rl.cli.export_cmd import (
     grasp_file_of,
 )
 from grasp_rl.core.errors import ConfigError
+from grasp_rl.core.interrupt import EXIT_INTERRUPTED
 from grasp_rl.graspset import HOLD_DIRECTIONS, Grasp, GraspSet, load_grasp_file, save_grasp_file
-
-EXIT_INTERRUPTED = 130
 
 
 class _Stop:

@@ -1,8 +1,8 @@
 """Hand poses: the palm frame in the object frame, as 4x4 homogeneous transforms.
 
-Convention (DESIGN.md): ROLL, PITCH, YAW rotate about the object frame's x, y, z axes in that
-order, R = Rz(yaw) @ Ry(pitch) @ Rx(roll), which is SciPy's extrinsic "xyz". Angles are radians
-here; the CLI converts from degrees.
+Convention (docs/design.md, Conventions): ROLL, PITCH, YAW rotate about the object frame's
+x, y, z axes in that order, R = Rz(yaw) @ Ry(pitch) @ Rx(roll), which is SciPy's extrinsic
+"xyz". Angles are radians here; the CLI converts from degrees.
 """
 
 from __future__ import annotations

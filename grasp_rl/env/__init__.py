@@ -1,7 +1,6 @@
-"""The grasp search environment (Gymnasium), registered as ``grasp_rl/GraspSearch-v0``."""
+"""The grasp search environment (Gymnasium); ``import grasp_rl`` registers it as
+``grasp_rl/GraspSearch-v0``."""
 
-from grasp_rl.env.search_env import EnvConfig, GraspSearchEnv, make_env, register
+from grasp_rl.env.search_env import EnvConfig, GraspSearchEnv, make_env
 
-register()
-
-__all__ = ["EnvConfig", "GraspSearchEnv", "make_env", "register"]
+__all__ = ["EnvConfig", "GraspSearchEnv", "make_env"]

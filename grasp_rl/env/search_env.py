@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from grasp_rl.core.checkpoint import restore_rng, rng_state
 from grasp_rl.core.errors import ConfigError
 from grasp_rl.env.approach import (
     APPROACH_RPY_DEG,
@@ -116,6 +117,9 @@ class GraspSearchEnv(gym.Env):
         reward_config: RewardConfig | None = None,
         evaluator: GraspEvaluator | None = None,
         grasp_set: GraspSet | None = None,
+        known_cells: set[Cell] | None = None,
+        rng_seed: int | None = None,
+        counters_from: tuple[int, int] = (0, 0),
     ) -> None:
         self.obj = obj
         self.config = config or EnvConfig()
@@ -137,7 +141,9 @@ class GraspSearchEnv(gym.Env):
                 f"(0..{self.grid.n_spreads - 1}), got {self.config.start_spread}"
             )
         self.collector = GraspCollector(
-            self.grid, grasp_set if grasp_set is not None else GraspSet.from_object(obj)
+            self.grid,
+            grasp_set if grasp_set is not None else GraspSet.from_object(obj),
+            set(known_cells or ()),
         )
         self.actions = self.config.actions
         self.grasp_action = self.actions.index(GRASP)
@@ -159,9 +165,10 @@ class GraspSearchEnv(gym.Env):
         self.cell: Cell | None = None
         self.tried = False
         self.steps = 0
-        self.episodes = 0
-        self.grasp_trials = 0
+        self.episodes, self.grasp_trials = (int(n) for n in counters_from)
         self.last_evaluation: Evaluation | None = None
+        if rng_seed is not None:  # a plain PCG64 stream, as a stage of a run seeds it
+            self._np_random = np.random.Generator(np.random.PCG64(rng_seed))
 
     # -- counters ------------------------------------------------------------------------
     @property
@@ -171,6 +178,30 @@ class GraspSearchEnv(gym.Env):
     @property
     def grasp_set(self) -> GraspSet:
         return self.collector.grasp_set
+
+    # -- checkpoints -------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Counters, the start-pose generator, the evaluation cache and the known grasp cells
+        (the grasp set itself is saved by the run, as its grasp file)."""
+        return {
+            "episodes": self.episodes,
+            "grasp_trials": self.grasp_trials,
+            "rng": rng_state(self.np_random),
+            "evaluator": self.evaluator.state_dict(),
+            "known_cells": np.array(sorted(self.collector.known), dtype=np.int64).reshape(-1, 7),
+        }
+
+    def load_state_dict(self, data: dict[str, Any], grasp_set: GraspSet | None = None) -> None:
+        """Continue where `state_dict` stood, with `grasp_set` (the run's saved grasps) as the
+        grasps found so far (None: keep the env's)."""
+        if grasp_set is not None:
+            self.collector.grasp_set = grasp_set
+        self.episodes = int(data["episodes"])
+        self.grasp_trials = int(data["grasp_trials"])
+        self._np_random = restore_rng(data["rng"])
+        self.evaluator.load_state_dict(data["evaluator"])
+        cells = np.asarray(data["known_cells"], dtype=np.int64).reshape(-1, 7)
+        self.collector.known = {tuple(int(v) for v in c) for c in cells}
 
     # -- masks -----------------------------------------------------------------------------
     def mask(self, cell: Cell) -> np.ndarray:
@@ -188,9 +219,7 @@ class GraspSearchEnv(gym.Env):
         return mask
 
     def _allowed(self, cell: Cell) -> bool:
-        if self.config.reachable_only:
-            return self.evaluator.reaches(cell)
-        return not self.evaluator.collides(cell)
+        return self.evaluator.allowed(cell, reachable_only=self.config.reachable_only)
 
     def action_masks(self) -> np.ndarray:
         """The mask of the current state (all zeros once the grasp was tried)."""
@@ -295,12 +324,6 @@ class GraspSearchEnv(gym.Env):
         truncated = self.steps >= self.config.max_steps
         info = self._info(invalid_action=invalid)
         return self._obs(), float(self.config.move_reward), False, truncated, info
-
-
-def register() -> None:
-    """Register the env as ``grasp_rl/GraspSearch-v0`` (idempotent)."""
-    if "grasp_rl/GraspSearch-v0" not in gym.registry:
-        gym.register(id="grasp_rl/GraspSearch-v0", entry_point="grasp_rl.env.search_env:make_env")
 
 
 def make_env(obj: GraspObject | str = "mug", **kwargs: Any) -> GraspSearchEnv:

@@ -13,17 +13,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-JOINT_NAMES: tuple[str, ...] = (
-    "f1_spread",
-    "f2_spread",
-    "f1_proximal",
-    "f1_distal",
-    "f2_proximal",
-    "f2_distal",
-    "f3_proximal",
-    "f3_distal",
-)
-"""Order of `Grasp.joint_positions` (radians)."""
+from grasp_rl.hand.constants import FINGER_JOINTS
+
+JOINT_NAMES: tuple[str, ...] = FINGER_JOINTS
+"""Order of `Grasp.joint_positions` (radians): the hand's own joint order."""
 
 HOLD_DIRECTIONS: tuple[str, ...] = ("+x", "-x", "+y", "-y", "+z", "-z")
 """Order of `Grasp.hold`: the object-frame directions the verifier pulls the object along."""

@@ -48,7 +48,6 @@ from grasp_rl.hand.constants import (
     XML_PATH,
     get_spec,
 )
-from grasp_rl.hand.torqueswitch import TorqueSwitch, TorqueSwitchSettings
 
 __all__ = [
     "XML_PATH",
@@ -97,3 +96,11 @@ __all__ = [
     "TorqueSwitch",
     "TorqueSwitchSettings",
 ]
+
+
+def __getattr__(name: str):  # TorqueSwitch needs MuJoCo: loaded on first use
+    if name in ("TorqueSwitch", "TorqueSwitchSettings"):
+        from grasp_rl.hand import torqueswitch
+
+        return getattr(torqueswitch, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -3,7 +3,7 @@
 One module for the robot's facts, in the style of mjlab's robot constants. The model itself is
 `assets/barrett_hand/barrett_hand.xml`; how it was derived is in that folder's README.md.
 
-Frames: the `palm` body frame is the palm frame of DESIGN.md (origin at the palm centre on the
+Frames: the `palm` body frame is the palm frame of docs/design.md (origin at the palm centre on the
 palm surface, +z out of the palm, +y toward F3; at spread 0 F1 sits at x = +25 mm and F2 at
 x = -25 mm, both on the -y side). Angles are radians; 0 is open, positive closes.
 
@@ -21,10 +21,12 @@ Sources:
 from __future__ import annotations
 
 import math
-
-import mujoco
+from typing import TYPE_CHECKING
 
 from grasp_rl.core.paths import HAND_XML
+
+if TYPE_CHECKING:
+    import mujoco
 
 __all__ = [
     "XML_PATH",
@@ -91,7 +93,12 @@ PALM_FREE_JOINT = "palm_free"
 SPREAD_JOINTS = ("f1_spread", "f2_spread")
 PROXIMAL_JOINTS = ("f1_proximal", "f2_proximal", "f3_proximal")
 DISTAL_JOINTS = ("f1_distal", "f2_distal", "f3_distal")
-FINGER_JOINTS = (*SPREAD_JOINTS, *PROXIMAL_JOINTS, *DISTAL_JOINTS)
+FINGER_JOINTS = (
+    *SPREAD_JOINTS,
+    *(joint for pair in zip(PROXIMAL_JOINTS, DISTAL_JOINTS, strict=True) for joint in pair),
+)
+"""Every finger joint, in the one order the project uses (grasp files' ``joint_positions``
+included): the spreads, then each finger's proximal and distal joint."""
 
 # Joint limits (radians), from bh282.urdf.xacro.
 SPREAD_RANGE = (0.0, math.pi)
@@ -143,7 +150,7 @@ WORLD_CONAFFINITY = 3
 """contype/conaffinity for non-hand geoms (table, object) so that they touch the hand and
 each other."""
 
-# Simulation settings shared by every scene that carries the hand (DESIGN.md, MuJoCo practice).
+# Simulation settings shared by every scene that carries the hand (docs/design.md, Simulation).
 TIMESTEP = 0.002
 IMPRATIO = 10.0
 NOSLIP_ITERATIONS = 2
@@ -151,4 +158,6 @@ NOSLIP_ITERATIONS = 2
 
 def get_spec() -> mujoco.MjSpec:
     """A fresh, editable `MjSpec` of the hand alone."""
+    import mujoco  # here, so that the hand's constants load without MuJoCo
+
     return mujoco.MjSpec.from_file(str(XML_PATH))

@@ -1,6 +1,6 @@
 """The object a grasp is planned on: geometry, mass properties and friction, in the object frame.
 
-Object frame (DESIGN.md, Conventions): origin at the centre of the object's bottom face, z up,
+Object frame (docs/design.md, Conventions): origin at the centre of the object's bottom face, z up,
 so that the object rests on the table (z = 0) in a stable pose. Units: metres, kilograms.
 """
 

@@ -1,5 +1,5 @@
 """Putting a mesh into the object frame: resting on the table (z = 0), z up, the origin at the
-centre of the face it rests on (DESIGN.md, Conventions).
+centre of the face it rests on (docs/design.md, Conventions).
 
 "The face it rests on" is the support polygon: the convex hull of the vertices that touch the
 table. Its centre is the polygon's area centroid (the point, or the segment's midpoint, when

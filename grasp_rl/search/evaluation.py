@@ -89,6 +89,12 @@ class GraspEvaluator:
             self._reaches[cell] = hit
         return hit
 
+    def allowed(self, cell: Cell, *, reachable_only: bool) -> bool:
+        """Where a search may put the open hand (and try a grasp): free of collisions, and
+        with `reachable_only` where the closing fingers can touch the object. The one rule
+        the env's masks, its start poses and the baselines share."""
+        return self.reaches(cell) if reachable_only else not self.collides(cell)
+
     def cached(self, cell: Cell) -> Evaluation | None:
         return self._cache.get(cell)
 
@@ -205,13 +211,14 @@ class GraspCollector:
 
     grid: Grid
     grasp_set: GraspSet
-    _seen: set[Cell] = field(default_factory=set, repr=False)
+    known: set[Cell] = field(default_factory=set, repr=False)
+    """Cells whose stable grasp is in the set (a grasp found again there is not new)."""
 
     def record(self, evaluation: Evaluation, *, episode: int, trial: int) -> bool:
         """Add the grasp if it is stable and new; returns True when it was added."""
-        if not evaluation.stable or evaluation.cell in self._seen:
+        if not evaluation.stable or evaluation.cell in self.known:
             return False
-        self._seen.add(evaluation.cell)
+        self.known.add(evaluation.cell)
         outcome = evaluation.outcome
         assert outcome is not None  # stable grasps come from physics
         contacts = outcome.contacts
@@ -237,4 +244,4 @@ class GraspCollector:
         return True
 
     def __len__(self) -> int:
-        return len(self._seen)
+        return len(self.known)

@@ -17,18 +17,23 @@ figures ``"epsilon"``, ``"volume"``, ``"force_closure"``, ``"n_contacts"``, and 
 Contacts are given in the object frame, with normals pointing into the object; the integrator
 passes the object's centre of mass as ``center``, ``GraspObject.torque_scale`` as
 ``torque_scale`` and ``GraspObject.friction`` as ``mu``. Nothing here imports MuJoCo.
+
+Epsilon is computed from the contacts reduced to their patches' extreme points
+(`grasp_rl.gws.patches`, on by default): the same L1 hull, independent of how many redundant
+points the simulator reports. ``RewardConfig.reduction`` (``[reward.reduction]`` in a config
+file, ``enabled = false`` to turn it off) sets it.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy.typing as npt
 
 from grasp_rl.core.errors import ConfigError
-from grasp_rl.gws import NORMS, GraspQuality, Norm, grasp_quality
+from grasp_rl.gws import NORMS, ContactReduction, GraspQuality, Norm, grasp_quality
 from grasp_rl.gws.cones import contact_wrenches
 
 TERMS: tuple[str, ...] = ("collision", "miss", "no_closure", "quality")
@@ -51,6 +56,9 @@ class RewardConfig:
     """Factor on epsilon for a force-closure grasp (1 is the paper's rule)."""
     min_contacts: int = 2
     """Fewer contacts than this count as a miss."""
+    reduction: ContactReduction = field(default_factory=ContactReduction)
+    """Patch reduction of the contacts before the L1 hull (``enabled = false``: every
+    reported contact as it is)."""
 
     def __post_init__(self) -> None:
         for name in ("miss", "no_closure", "collision", "epsilon_scale"):
@@ -65,6 +73,8 @@ class RewardConfig:
             raise ConfigError(f"reward.min_contacts must be an integer, got {self.min_contacts!r}")
         if self.min_contacts < 1:
             raise ConfigError(f"reward.min_contacts must be >= 1, got {self.min_contacts!r}")
+        if not isinstance(self.reduction, ContactReduction):
+            raise ConfigError(f"reward.reduction must be a table, got {self.reduction!r}")
 
 
 def reward_from_quality(
@@ -132,7 +142,7 @@ def grasp_reward(
         center: (3,) centre of mass (``GraspObject.com``).
         torque_scale: rho (``GraspObject.torque_scale``).
         collision: the executor rejected the pose; no contacts are evaluated.
-        config: reward constants.
+        config: reward constants and the contacts' patch reduction.
         num_edges, norm, soft_finger_radius: GWS options, see `grasp_rl.gws.grasp_quality`.
 
     Raises:
@@ -149,6 +159,11 @@ def grasp_reward(
         )
         return reward_from_quality(None, n_contacts=len(wrenches), collision=True, config=config)
     quality = grasp_quality(
-        points, normals, norm=norm, soft_finger_radius=soft_finger_radius, **options
+        points,
+        normals,
+        norm=norm,
+        soft_finger_radius=soft_finger_radius,
+        reduction=config.reduction,
+        **options,
     )
     return reward_from_quality(quality, n_contacts=quality.n_contacts, config=config)

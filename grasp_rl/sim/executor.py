@@ -5,10 +5,10 @@ it; every `execute` starts from `mj_resetData`, so an outcome depends on its inp
 for bit). The pose is the palm frame in the object frame (`grasp_rl.core.pose`); the object rests at
 the world origin, so object frame == world frame when the hand is placed.
 
-Closing imitates Barrett's TorqueSwitch (DESIGN.md). Per finger, between chunks of steps:
-the proximal servo target ramps toward its limit at `close_speed` and the distal target follows
-at 1/3 of the proximal angle. When the proximal link is stopped (its servo force near the limit
-while it no longer closes) the clutch "breaks away": a lock equality holds the proximal joint,
+Closing imitates Barrett's TorqueSwitch (docs/design.md, The hand). Per finger, between chunks
+of steps: the proximal servo target ramps toward its limit at `close_speed` and the distal target
+follows at 1/3 of the proximal angle. When the proximal link is stopped (its servo force near the
+limit while it no longer closes) the clutch "breaks away": a lock equality holds the proximal joint,
 as the worm gear does, and the distal target ramps on alone until the distal link stalls or
 reaches its limit; from then on its servo squeezes with its full force. A finger whose distal
 link is stopped first stalls as a whole (`grasp_rl.hand.TorqueSwitch`). When every finger has

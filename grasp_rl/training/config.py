@@ -4,16 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
 
 from grasp_rl.agents import EpsilonSchedule, TDLambdaConfig
 from grasp_rl.core.errors import ConfigError
 from grasp_rl.env import EnvConfig
 from grasp_rl.search.grid import GridConfig
 from grasp_rl.search.reward import RewardConfig
-
-Method = Literal["td-lambda", "brute-force", "cascade"]
-METHODS: tuple[str, ...] = ("td-lambda", "brute-force", "cascade")
+from grasp_rl.training import registry
 
 
 @dataclass(frozen=True)
@@ -102,9 +99,10 @@ class TrainConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
     agent: TDLambdaConfig = field(default_factory=default_agent)
     reward: RewardConfig = field(default_factory=RewardConfig)
-    method: Method = "td-lambda"
-    """Search method: ``td-lambda`` (the agent), ``brute-force`` (every cell in order) or
-    ``cascade`` (translation and rotation learners, coarse to fine; see `cascade`)."""
+    method: str = registry.DEFAULT_METHOD
+    """Search method, a name of `grasp_rl.training.registry` (``grasp-rl train --help``
+    lists them): ``cascade`` (translation and rotation learners, coarse to fine; see
+    `cascade`), ``td-lambda`` (one learner), ``brute-force`` (every cell in order), ..."""
     episodes: int = 3000
     """Episodes to train (td-lambda)."""
     budget: int | None = None
@@ -117,8 +115,7 @@ class TrainConfig:
     """Settings of the ``cascade`` method (ignored by the others)."""
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ConfigError(f"unknown method {self.method!r}; known: {', '.join(METHODS)}")
+        registry.get(self.method)  # a ConfigError naming the known methods
         if self.episodes < 1:
             raise ConfigError(f"episodes must be >= 1, got {self.episodes}")
         if self.budget is not None and self.budget < 1:

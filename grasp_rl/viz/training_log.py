@@ -1,10 +1,13 @@
-"""The Rerun log of a training run: a `TrainingRun` episode hook that writes ``DIR/train.rrd``.
+"""The Rerun log of a run, any method: an episode hook that writes ``DIR/train.rrd``.
+
+It is fed only from the run's `EpisodeRecord`s (and the run's object and folder), so every
+method of `grasp_rl.training.registry` logs the same way, a cascade's stages included.
 
 What is logged (entity paths and timelines: `grasp_rl.viz.paths`):
 
 - static: table, object mesh, hand geom meshes;
 - every episode: the series (episode return, distinct grasps so far, Q-table entries, the
-  policy's exploration rate) on `episode`, and events (new grasp, value cutoff) as text;
+  policy's exploration rate, the stage) on `episode`, and events (new grasp, value cutoff) as text;
 - every `detail_every`-th episode, and every episode that found a new grasp, in full: the hand
   along the episode's path (palm transform and the open fingers at each cell's spread) on
   `episode` and `step`, then the grasp trial at its end (`trial`, and `grasp` for a new grasp):
@@ -40,7 +43,9 @@ from grasp_rl.viz.geometry import HandGeometry
 
 if TYPE_CHECKING:
     from grasp_rl.search.evaluation import Evaluation
-    from grasp_rl.training.run import EpisodeRecord, TrainingRun
+    from grasp_rl.search.grid import Grid
+    from grasp_rl.training.loop import EpisodeRecord
+    from grasp_rl.training.run import Run
 
 TRAIN_RRD = "train.rrd"
 APPLICATION_ID = "grasp_rl_train"
@@ -135,9 +140,7 @@ class TrainingLogger:
         self._pending.setdefault((what, tuple(times)), _Rows()).add(times, **values)
 
     @classmethod
-    def for_run(
-        cls, run: TrainingRun, *, config: TrainingLogConfig | None = None
-    ) -> TrainingLogger:
+    def for_run(cls, run: Run, *, config: TrainingLogConfig | None = None) -> TrainingLogger:
         """The logger for `run`: ``DIR/train.rrd`` for a new run; for a resumed run (whose
         folder already has a log) ``DIR/train-resumed-N.rrd``, which continues the first
         file's recording (same recording id, `step` counting on), so opening the files
@@ -159,7 +162,7 @@ class TrainingLogger:
         return cls(path, config=config, recording_id=recording_id, step=step)
 
     # -- the hook -------------------------------------------------------------------------
-    def on_episode(self, run: TrainingRun, record: EpisodeRecord) -> None:
+    def on_episode(self, run: Run, record: EpisodeRecord) -> None:
         if self._closed:
             raise ValueError("the logger is closed")
         if not self._started:
@@ -170,16 +173,17 @@ class TrainingLogger:
             {paths.EPISODE: ep},
             **{
                 paths.EPISODE_RETURN: record.episode_return,
-                paths.DISTINCT_GRASPS: run.env.distinct_grasps,
-                paths.Q_TABLE_ENTRIES: run.agent.table.entries,
-                paths.EXPLORATION: record.epsilon,
+                paths.DISTINCT_GRASPS: record.grasps,
+                paths.Q_TABLE_ENTRIES: record.table_entries,
+                paths.EXPLORATION: record.exploration,
+                paths.STAGE: record.stage + 1,
             },
         )
         first_step = self.step
         self.step += len(record.path) + (record.evaluation is not None)
         detail = ep % self.config.detail_every == 0 or (record.new_grasp and self.config.new_grasps)
         if detail:
-            grid = run.env.grid
+            grid = record.grid
             for i, cell in enumerate(record.path):
                 times = {paths.EPISODE: ep, paths.STEP: first_step + i}
                 pose, geoms = grid.pose(cell), self.hand.open(grid.spread(cell))
@@ -190,15 +194,16 @@ class TrainingLogger:
                 self._trial_shown = False
             self.detailed_episodes += 1
         e = record.evaluation
+        stage = f" (stage {record.stage + 1})" if record.stage else ""
         if e is not None and record.trial is not None:
-            grasp = run.env.distinct_grasps if record.new_grasp else None
+            grasp = record.grasps if record.new_grasp else None
             if detail:
-                self._log_trial(run, e, ep, self.step - 1, record.trial, grasp)
+                self._log_trial(record.grid, e, ep, self.step - 1, record.trial, grasp)
             if record.new_grasp:
                 self._rows(
                     "new_grasp",
                     {paths.EPISODE: ep, paths.TRIAL: record.trial},
-                    text=f"episode {ep}, trial {record.trial}: new grasp #{grasp} at cell "
+                    text=f"episode {ep}{stage}, trial {record.trial}: new grasp #{grasp} at cell "
                     f"{e.cell}, ε {e.epsilon:.4f}, volume {e.volume:.3g}",
                 )
         if record.cutoff is not None:
@@ -214,7 +219,7 @@ class TrainingLogger:
         if self._since_flush >= self.config.flush_every:
             self._flush()
 
-    def _start(self, run: TrainingRun) -> None:
+    def _start(self, run: Run) -> None:
         from grasp_rl.viz.rerun_log import training_blueprint
 
         mesh = run.obj.mesh
@@ -228,7 +233,7 @@ class TrainingLogger:
 
     def _log_trial(
         self,
-        run: TrainingRun,
+        grid: Grid,
         e: Evaluation,
         episode: int,
         step: int,
@@ -236,7 +241,7 @@ class TrainingLogger:
         grasp: int | None,
     ) -> None:
         """The hand closed at the end of a detailed episode, its contacts, ε and reward."""
-        rec, grid = self.recording, run.env.grid
+        rec = self.recording
         times = {paths.EPISODE: episode, paths.STEP: step, paths.TRIAL: trial}
         if grasp is not None:
             times[paths.GRASP] = grasp
@@ -277,6 +282,7 @@ class TrainingLogger:
                     paths.DISTINCT_GRASPS,
                     paths.Q_TABLE_ENTRIES,
                     paths.EXPLORATION,
+                    paths.STAGE,
                 ):
                     rec.send_series(path, index, v[path])
             elif what == "trial":

@@ -10,9 +10,8 @@ from grasp_rl.agents import (
     EpsilonSchedule,
     NoActionAvailable,
     TDLambdaAgent,
-    load_state,
-    save_state,
 )
+from grasp_rl.core.checkpoint import load_state, save_state
 
 RIGHT, STAY = 0, 1
 ALL2 = np.ones(2, dtype=bool)

@@ -22,9 +22,9 @@ from grasp_rl.core.errors import ConfigError, RunDirError
 from grasp_rl.graspset import load_h5
 from grasp_rl.search.grid import ALL_ACTIONS, Grid, GridConfig
 from grasp_rl.training import rundir
+from grasp_rl.training.agent_run import AgentRun
 from grasp_rl.training.cascade import CascadeRun
 from grasp_rl.training.config import CascadeConfig, ObjectConfig, TrainConfig
-from grasp_rl.training.run import TrainingRun
 from grasp_rl.training.stages import allotments, snapped_starts, stage_grids
 
 BOUNDS = np.array([[-0.05, -0.05, 0.0], [0.05, 0.05, 0.1]])
@@ -115,7 +115,7 @@ def test_learners_act_with_their_own_actions_and_fill_their_own_tables():
         assert list(moves) == (["grasp"] if ep.outcome == "grasp" else [])
     t_states = list(agent.translation.table.states())
     r_states = list(agent.rotation.table.states())
-    assert agent.counters.grasps == len(world.trials) > 10
+    assert agent.tally.grasps == len(world.trials) > 10
     assert all(len(s) == 5 for s in t_states) and all(len(s) == 7 for s in r_states)
     # The rotation learner only ever acts where the translation learner declared its goal
     # (rotations keep the palm in place), so its positions are a few of those visited.
@@ -253,7 +253,7 @@ def test_translation_goal_is_removed_once_every_grasp_it_stands_for_is_cut():
     assert outcomes.count("grasp") == 4 and outcomes[-1] != "grasp"
     turns = {world.grid.canonical((*TOP[:5], yaw, 0)) for yaw in range(4)}
     assert len(world.trials) == 4 and set(world.trials) == turns
-    assert agent.translation.table.is_removed(s_t, 8) and agent.counters.exhausted == 1
+    assert agent.translation.table.is_removed(s_t, 8) and agent.tally.exhausted == 1
 
 
 # -- stages ---------------------------------------------------------------------------------
@@ -355,7 +355,7 @@ def test_same_seed_same_run_and_resume_continues_it(small_run, tmp_path):
     part = tmp_path / "part"
     part.mkdir()
     run = CascadeRun(SMALL, part)
-    while not run._done() and run.episodes_done < 40:
+    while not run.done() and run.episodes_done < 40:
         run.run_episode()
     run.save()
     resumed = CascadeRun.resume(part).run(progress=False).summary
@@ -370,13 +370,13 @@ def test_stages_around_the_monolithic_learner(tmp_path):
     assert set(summary["learners"]) == {"monolithic"}
     assert summary["grasp_trials"] == 30 and len(summary["stages"]) == 2
     for stage in run.stages:
-        assert all(len(s) == 7 for s in stage.agent.table.states())
+        assert all(len(s) == 7 for s in stage.agent.learner.table.states())
 
 
 def test_resume_refuses_a_run_of_another_method(tmp_path):
     with pytest.raises(ConfigError, match="cascade"):
         CascadeRun(replace(SMALL, method="td-lambda"), tmp_path)
     other = replace(SMALL, method="td-lambda", episodes=3)
-    TrainingRun(other, tmp_path).run(progress=False)
+    AgentRun(other, tmp_path).run(progress=False)
     with pytest.raises(RunDirError, match="not a cascade run"):
         CascadeRun.resume(tmp_path)

@@ -12,9 +12,8 @@ from grasp_rl.agents import (
     ValueCutoff,
     decode_keys,
     encode_keys,
-    load_state,
-    save_state,
 )
+from grasp_rl.core.checkpoint import load_state, save_state
 from grasp_rl.core.errors import ConfigError
 
 N = 6

@@ -33,8 +33,8 @@ from grasp_rl.batch.worker import TMP_PREFIX, remove_stale_task_dirs
 from grasp_rl.cli import app, main
 from grasp_rl.graspset import load_h5
 from grasp_rl.training import rundir
+from grasp_rl.training.agent_run import AgentRun
 from grasp_rl.training.config import ObjectConfig, TrainConfig
-from grasp_rl.training.run import TrainingRun
 
 EPISODES = "20"
 BUILTINS = ("cylinder", "box", "sphere")
@@ -125,8 +125,10 @@ def test_a_broken_mesh_is_recorded_as_failed_while_the_others_finish(first, mesh
 
 def test_a_batch_task_is_the_same_training_run_as_grasp_rl_train(first, tmp_path):
     out, _ = first
-    config = TrainConfig(episodes=int(EPISODES), object=ObjectConfig("cylinder"), seed=0)
-    TrainingRun(config, tmp_path).run(progress=False)
+    config = TrainConfig(
+        method="td-lambda", episodes=int(EPISODES), object=ObjectConfig("cylinder"), seed=0
+    )
+    AgentRun(config, tmp_path).run(progress=False)
     direct = load_h5(tmp_path / rundir.GRASPS)
     batched = load_h5(out / "grasps" / "cylinder-s0.h5")
     assert len(direct) > 0

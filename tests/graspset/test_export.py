@@ -28,12 +28,12 @@ from grasp_rl.graspset import (
 from grasp_rl.objects import load_object
 from grasp_rl.search.evaluation import score_outcome
 from grasp_rl.sim.executor import GraspExecutor
+from grasp_rl.training.agent_run import AgentRun
 from grasp_rl.training.config import TrainConfig
-from grasp_rl.training.run import TrainingRun
 from grasp_rl.verify.verifier import verification_object
 
 GRASP_RL = [sys.executable, "-c", "from grasp_rl.cli import main; main()"]
-RUN = TrainConfig(episodes=200, seed=0, checkpoint_every=200)
+RUN = TrainConfig(method="td-lambda", episodes=200, seed=0, checkpoint_every=200)
 RUN = replace(RUN, object=replace(RUN.object, name="cylinder"))
 
 
@@ -80,7 +80,7 @@ def same_grasp(a, b) -> bool:
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("run")
-    TrainingRun(RUN, path).run(progress=False)
+    AgentRun(RUN, path).run(progress=False)
     assert len(load_h5(path / "grasps.h5")) >= 3  # the tests below need a few grasps
     return path
 

@@ -17,7 +17,7 @@ from grasp_rl.sim.executor import ExecutorSettings, GraspExecutor, GraspOutcome,
 
 RADIUS, HEIGHT = 0.035, 0.12
 
-# The side power grasp of DESIGN.md's example, with the palm 9 cm from the cylinder's axis
+# The side power grasp of docs/design.md's example, with the palm 9 cm from the cylinder's axis
 # instead of 10: the open Barrett's distal links are bent 40 degrees inward, and at 10 cm their
 # inner faces would already sit ~3 mm inside a 35 mm cylinder (the executor reports that pose
 # as a collision, see below). 9 cm is the standoff at which the open hand clears it by ~3 mm.

@@ -14,16 +14,17 @@ import pytest
 from grasp_rl.core.configio import load_toml
 from grasp_rl.graspset import load_h5
 from grasp_rl.training import rundir
+from grasp_rl.training.agent_run import AgentRun
+from grasp_rl.training.brute_force import BruteForceRun
 from grasp_rl.training.config import TrainConfig
-from grasp_rl.training.run import BruteForceRun, TrainingRun
 
-SMALL = TrainConfig(episodes=60, seed=3, checkpoint_every=25)
+SMALL = TrainConfig(method="td-lambda", episodes=60, seed=3, checkpoint_every=25)
 SMALL = replace(SMALL, object=replace(SMALL.object, name="cylinder"))
 
 
 def run(config: TrainConfig, path: Path, **kwargs) -> dict:
     path.mkdir(parents=True, exist_ok=True)
-    return TrainingRun(config, path, **kwargs).run(progress=False).summary
+    return AgentRun(config, path, **kwargs).run(progress=False).summary
 
 
 def without_time(summary: dict) -> dict:
@@ -88,7 +89,7 @@ def test_resume_continues_exactly(small_run, tmp_path):
     path, summary = small_run
     first = tmp_path / "first"
     run(replace(SMALL, episodes=35), first)
-    resumed = TrainingRun.resume(first, episodes=60).run(progress=False).summary
+    resumed = AgentRun.resume(first, episodes=60).run(progress=False).summary
     assert without_time(resumed) == without_time(summary)
     assert rundir.read_curve(first) == rundir.read_curve(path)
     assert grasp_rows(first) == grasp_rows(path)
@@ -103,12 +104,12 @@ def test_ctrl_c_saves_and_resumes(small_run, tmp_path):
             os.kill(os.getpid(), signal.SIGINT)
 
     target.mkdir()
-    result = TrainingRun(SMALL, target, on_episode=interrupt).run(progress=False)
+    result = AgentRun(SMALL, target, on_episode=interrupt).run(progress=False)
     assert result.interrupted and result.summary["episodes"] == 20
     saved = json.loads((target / rundir.SUMMARY).read_text())
     assert saved["status"] == "interrupted" and saved["episodes"] == 20
     assert len(load_h5(target / rundir.GRASPS)) == saved["distinct_grasps"]
-    finished = TrainingRun.resume(target).run(progress=False).summary
+    finished = AgentRun.resume(target).run(progress=False).summary
     assert without_time(finished) == without_time(summary)
 
 

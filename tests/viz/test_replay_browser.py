@@ -34,8 +34,8 @@ sync_api = pytest.importorskip(
 
 from PIL import Image  # noqa: E402  (rerun-sdk depends on Pillow)
 
+from grasp_rl.training.agent_run import AgentRun  # noqa: E402
 from grasp_rl.training.config import ObjectConfig, TrainConfig  # noqa: E402
-from grasp_rl.training.run import TrainingRun  # noqa: E402
 from grasp_rl.viz.rerun_log import HAND_COLOR, OBJECT_COLOR  # noqa: E402
 
 VIEWPORT = {"width": 960, "height": 600}
@@ -82,9 +82,9 @@ def test_hue_mask_finds_shaded_colours_and_nothing_else():
 def run_dir(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("run")
     config = dataclasses.replace(
-        TrainConfig(), object=ObjectConfig(name="cylinder"), episodes=80, seed=1
+        TrainConfig(), method="td-lambda", object=ObjectConfig(name="cylinder"), episodes=80, seed=1
     )
-    run = TrainingRun(config, folder)
+    run = AgentRun(config, folder)
     run.run(progress=False)
     assert len(run.grasp_set) >= 1, "the replay needs a grasp"
     return folder

@@ -19,8 +19,8 @@ from grasp_rl.core.errors import GraspRLError
 from grasp_rl.graspset import GraspSet, GraspSetError, export_grasp_set, load_h5
 from grasp_rl.gws import tangent_basis
 from grasp_rl.objects import load_object
+from grasp_rl.training.agent_run import AgentRun
 from grasp_rl.training.config import ObjectConfig, TrainConfig
-from grasp_rl.training.run import TrainingRun
 from grasp_rl.viz import paths
 from grasp_rl.viz.geometry import HandGeometry, cone_strips, geom_mesh, normal_arrows
 from grasp_rl.viz.replay import ReplayError, default_output, load_grasp_set, write_replay
@@ -55,9 +55,13 @@ def logged(tmp_path_factory):
     """A short training run on the cylinder with the logger, and every EpisodeRecord."""
     folder = tmp_path_factory.mktemp("run")
     config = dataclasses.replace(
-        TrainConfig(), object=ObjectConfig(name="cylinder"), episodes=EPISODES, seed=1
+        TrainConfig(),
+        method="td-lambda",
+        object=ObjectConfig(name="cylinder"),
+        episodes=EPISODES,
+        seed=1,
     )
-    run = TrainingRun(config, folder)
+    run = AgentRun(config, folder)
     logger = TrainingLogger.for_run(run, config=TrainingLogConfig(detail_every=DETAIL_EVERY))
     records = []
 
@@ -95,14 +99,16 @@ def test_every_episode_is_in_the_series_with_its_values(logged):
         [r["Scalars:scalars"][0] for r in returns], [rec.episode_return for rec in records]
     )
     eps = read_rows(path, paths.EXPLORATION)
-    np.testing.assert_allclose([r["Scalars:scalars"][0] for r in eps], [r.epsilon for r in records])
+    np.testing.assert_allclose(
+        [r["Scalars:scalars"][0] for r in eps], [r.exploration for r in records]
+    )
     grasps = [r["Scalars:scalars"][0] for r in read_rows(path, paths.DISTINCT_GRASPS)]
     assert grasps == sorted(grasps) and grasps[-1] == len(run.grasp_set)
     # the running count rises exactly at the episodes that found a new grasp
     rises = [i + 1 for i in range(EPISODES) if grasps[i] > (grasps[i - 1] if i else 0)]
     assert rises == [r.episode for r in records if r.new_grasp]
     table = read_rows(path, paths.Q_TABLE_ENTRIES)
-    assert table[-1]["Scalars:scalars"][0] == run.agent.table.entries
+    assert table[-1]["Scalars:scalars"][0] == run.table_entries
 
 
 def test_detail_follows_the_paths_and_the_step_counter(logged):

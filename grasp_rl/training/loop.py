@@ -1,0 +1,163 @@
+"""The one episode loop: an agent through the env, and a run through its episodes.
+
+- `agent_episode` plays one episode of an `Agent` in a `GraspSearchEnv`, reading only the
+  observation, the reward and ``info`` (``info["evaluation"]`` and ``info["new_grasp"]`` at
+  the grasp);
+- `run_episodes` drives any run (`grasp_rl.training.run.Run`) episode by episode until it is
+  done, with the progress bar, checkpoints every ``checkpoint_every`` episodes, and a clean
+  stop on Ctrl-C (saved, then returned); every episode's `EpisodeRecord` goes to the run's
+  ``on_episode`` hook (the Rerun log is one).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from tqdm import tqdm
+
+from grasp_rl.agents.protocol import Agent, CutoffEvent
+from grasp_rl.core.interrupt import deferred_interrupt
+from grasp_rl.search.evaluation import Evaluation
+from grasp_rl.search.grid import Cell, Grid
+from grasp_rl.training import rundir
+
+if TYPE_CHECKING:
+    from grasp_rl.env import GraspSearchEnv
+    from grasp_rl.training.run import RunBase, RunResult
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """What one episode did: all the Rerun log and other hooks are given."""
+
+    episode: int
+    """1-based index over the whole run."""
+    path: tuple[Cell, ...]
+    """The cells the hand visited, from the start cell to the last one."""
+    grid: Grid
+    """The lattice of `path` (a cascade's stages each have their own)."""
+    episode_return: float
+    new_grasp: bool
+    """The grasp at the end was stable and not found before."""
+    evaluation: Evaluation | None
+    """The grasp trial at the end of the episode (None when it ended without a grasp)."""
+    trial: int | None
+    """Index of that grasp trial over the run."""
+    exploration: float
+    """Exploration rate of the episode (the policy's ε)."""
+    cutoff: CutoffEvent | None
+    """The grasp action the value cutoff removed in this episode, if any."""
+    grasps: int
+    """Stable grasps found so far in the run."""
+    table_entries: int
+    """Value-table entries of the run's learners after the episode."""
+    stage: int = 0
+    """0-based stage of the run (a cascade's coarse-to-fine stages; 0 otherwise)."""
+    outcome: str = ""
+    """How the episode ended: ``grasp``, ``truncated``, ``dead-end``, ..."""
+
+
+@dataclass
+class EpisodeResult:
+    """What `agent_episode` saw."""
+
+    path: list[Cell]
+    episode_return: float = 0.0
+    evaluation: Evaluation | None = None
+    new_grasp: bool = False
+    outcome: str = "dead-end"
+
+
+def _cell(observation: np.ndarray) -> Cell:
+    return tuple(int(v) for v in observation[:7])
+
+
+def agent_episode(
+    env: GraspSearchEnv,
+    agent: Agent,
+    *,
+    seed: int | None = None,
+    options: Mapping[str, Any] | None = None,
+) -> EpisodeResult:
+    """Reset `env` (with `seed` and `options`) and let `agent` act until the episode ends."""
+    obs, info = env.reset(seed=seed, options=dict(options) if options else None)
+    result = EpisodeResult(path=[_cell(obs)])
+    action = agent.begin_episode(obs, info)
+    while action is not None:
+        obs, reward, terminated, truncated, info = env.step(action)
+        result.episode_return += float(reward)
+        if terminated:
+            result.evaluation = info.get("evaluation")
+            result.new_grasp = bool(info.get("new_grasp", False))
+            result.outcome = "grasp"
+        else:
+            cell = _cell(obs)
+            if cell != result.path[-1]:
+                result.path.append(cell)
+            if truncated:
+                result.outcome = "truncated"
+        action = agent.step(float(reward), obs, info, terminated, truncated)
+        if (terminated or truncated) and action is not None:
+            agent.end_episode()  # the episode is over whatever the agent says
+            break
+    return result
+
+
+@dataclass
+class Curve:
+    """Grasps found against trials and physics evaluations, one row per grasp trial."""
+
+    rows: list[tuple[int, int, int, int]] = field(default_factory=list)
+
+    def add(self, trials: int, physics: int, grasps: int, episode: int) -> None:
+        self.rows.append((trials, physics, grasps, episode))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        table = np.array(self.rows, dtype=np.int64).reshape(-1, len(rundir.CURVE_COLUMNS))
+        return {name: table[:, i] for i, name in enumerate(rundir.CURVE_COLUMNS)}
+
+    @classmethod
+    def from_arrays(cls, data: dict[str, Any]) -> Curve:
+        cols = [np.asarray(data[name], dtype=np.int64) for name in rundir.CURVE_COLUMNS]
+        return cls([tuple(int(v) for v in row) for row in zip(*cols, strict=True)])
+
+
+def run_episodes(run: RunBase, *, progress: bool) -> RunResult:
+    """Run `run`'s episodes until `run.done()`, or Ctrl-C (then saved and returned)."""
+    from grasp_rl.training.run import RunResult
+
+    total, unit = run.progress_total()
+    bar = tqdm(
+        total=total,
+        initial=run.progress_position(),
+        unit=unit,
+        disable=not progress,
+        dynamic_ncols=True,
+    )
+    interrupted = False
+    with bar, deferred_interrupt() as stop:
+        started = time.perf_counter()
+        last_checkpoint = run.episodes_done
+        while not run.done():
+            before = run.progress_position()
+            record = run.run_episode()
+            if run.on_episode is not None:
+                run.on_episode(run, record)
+            bar.update(run.progress_position() - before)
+            bar.set_postfix(run.progress_postfix(), refresh=False)
+            if run.episodes_done - last_checkpoint >= run.config.checkpoint_every:
+                run.wall_time_s += time.perf_counter() - started
+                started = time.perf_counter()
+                run.save()
+                last_checkpoint = run.episodes_done
+            if stop.requested:
+                interrupted = True
+                break
+        run.wall_time_s += time.perf_counter() - started
+        run.status = "interrupted" if interrupted else "finished"
+        run.save()
+    return RunResult(run.summary(), interrupted, run.run_dir)
