@@ -33,8 +33,8 @@ from grasp_rl.batch.worker import TMP_PREFIX, remove_stale_task_dirs
 from grasp_rl.cli import app, main
 from grasp_rl.graspset import load_h5
 from grasp_rl.training import rundir
-from grasp_rl.training.agent_run import AgentRun
 from grasp_rl.training.config import ObjectConfig, TrainConfig
+from grasp_rl.training.run import start_run
 
 EPISODES = "20"
 BUILTINS = ("cylinder", "box", "sphere")
@@ -125,10 +125,8 @@ def test_a_broken_mesh_is_recorded_as_failed_while_the_others_finish(first, mesh
 
 def test_a_batch_task_is_the_same_training_run_as_grasp_rl_train(first, tmp_path):
     out, _ = first
-    config = TrainConfig(
-        method="td-lambda", episodes=int(EPISODES), object=ObjectConfig("cylinder"), seed=0
-    )
-    AgentRun(config, tmp_path).run(progress=False)
+    config = TrainConfig(episodes=int(EPISODES), object=ObjectConfig("cylinder"), seed=0)
+    start_run(config, tmp_path).run(progress=False)  # the default method, as the batch
     direct = load_h5(tmp_path / rundir.GRASPS)
     batched = load_h5(out / "grasps" / "cylinder-s0.h5")
     assert len(direct) > 0
@@ -294,3 +292,15 @@ def test_folders_of_killed_tasks_are_removed_and_live_ones_kept(tmp_path):
         (folder / "out").mkdir(parents=True)
     assert remove_stale_task_dirs(tmp_path) == 1
     assert not dead.exists() and live.is_dir() and other.is_dir()
+
+
+@pytest.mark.parametrize("method", ["cascade", "td-lambda", "brute-force"])
+def test_every_method_runs_as_a_batch_task(local_ray, method, tmp_path):
+    out = tmp_path / method
+    result = batch("cylinder", "--method", method, "--budget", "4", "--out", str(out))
+    assert result.exit_code == 0, result.output
+    entry = index(out)["cylinder-s0"]
+    assert entry["status"] == "ok" and entry["trials"] == 4
+    run = rundir.read_summary(out / entry["run_dir"])
+    assert run["method"] == method and run["grasp_trials"] == 4
+    assert len(load_h5(out / entry["grasp_file"])) == run["distinct_grasps"]
