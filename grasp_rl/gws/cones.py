@@ -1,6 +1,6 @@
 """Contacts to wrenches: linearised friction cones and the soft-finger torsion model.
 
-Conventions (DESIGN.md, GWS):
+Conventions:
 
 - A contact is a point ``p`` on the object and a normal ``n`` pointing **into** the object,
   the direction the finger pushes. Normals are normalised here.
@@ -9,9 +9,13 @@ Conventions (DESIGN.md, GWS):
   The normal component of every edge is exactly 1 and the polygon is inscribed in the
   circular cone, so the linearised GWS is an inner approximation: it contains the GWS of the
   cone of coefficient ``mu * cos(pi / num_edges)`` and is contained in that of ``mu``.
-- The tangent basis is a fixed function of ``n`` (see `tangent_basis`): for a normal along a
-  coordinate axis both tangents lie on coordinate axes, so edges ``k = 0, m/4, m/2, 3m/4``
-  (``m`` a multiple of 4) lie exactly on the tangent axes.
+- The tangent basis is a fixed function of ``n``, continuous everywhere but at ``n = +z``
+  (see `tangent_basis`), so the polygon turns with the normal instead of jumping: a
+  linearised cone is an inner approximation whose shortfall depends on how the polygon is
+  turned, and a basis that switches axes made epsilon jump by tens of percent under a 1e-9
+  change of one normal. For a normal along a coordinate axis both tangents lie on
+  coordinate axes, so edges ``k = 0, m/4, m/2, 3m/4`` (``m`` a multiple of 4) lie exactly on
+  the tangent axes.
 - Wrench of a force ``f`` at ``p``: ``(f, (p - c) x f / rho)`` with ``c`` the centre of mass
   and ``rho`` the torque scale (GraspIt!: the largest distance from ``c`` to a mesh vertex).
 - Soft finger (``soft_finger_radius = r > 0``): the contact patch can also transmit a moment
@@ -83,14 +87,37 @@ def check_contacts(
 
 def tangent_basis(normals: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Two unit tangents per unit normal, ``(t1, t2)``, each (N, 3), with ``(t1, t2, n)``
-    right-handed: ``t1 = normalise(n x a)``, ``t2 = n x t1``, where ``a`` is the coordinate axis
-    least aligned with ``n`` (the first such on ties), which keeps ``n x a`` well conditioned.
+    right-handed.
+
+    The frame is the smallest rotation that carries ``-z`` onto ``n``, applied to the frame
+    ``(x, -y, -z)`` (Duff et al. 2017, "Building an orthonormal basis, revisited", with the
+    branch fixed): a rational function of ``n``, smooth everywhere but at ``n = +z``, where
+    it is set to its limit from the ``+x`` side, ``(-x, -y)``. Any tangent field on the sphere
+    has such a point (hairy-ball theorem); ``+z`` is put where it is least likely to matter,
+    a finger pushing straight up into the object from underneath, which the table hides in
+    the object frame (z up).
+
+    A basis that is a discontinuous function of ``n`` (switching reference axes where two
+    components of ``n`` tie) turns the cone polygon by a finite angle under a vanishing change
+    of the normal, and epsilon with it; near-equal normals also need near-equal edges for the
+    patch reduction (`grasp_rl.gws.patches`) to be nearly exact.
     """
     n = np.asarray(normals, dtype=float).reshape(-1, 3)  # (N, 3)
-    axis = np.eye(3)[np.argmin(np.abs(n), axis=1)]  # (N, 3)
-    t1 = np.cross(n, axis)
+    x, y, z = n[:, 0], n[:, 1], n[:, 2]
+    off_axis = x * x + y * y  # (N,) = 1 - z^2 for unit normals
+    # 1 - z, computed without cancellation on both hemispheres.
+    upper = z >= 0.0
+    gap = np.where(upper, off_axis / np.where(upper, 1.0 + z, 1.0), 1.0 - z)  # (N,)
+    pole = gap <= 0.0
+    a = 1.0 / np.where(pole, 1.0, gap)
+    b = x * y * a
+    t1 = np.column_stack([1.0 - x * x * a, -b, x])
+    t2 = np.column_stack([b, y * y * a - 1.0, -y])
+    t1[pole] = (-1.0, 0.0, 0.0)
+    t2[pole] = (0.0, -1.0, 0.0)
+    # Orthonormal to round-off already; renormalising keeps |t| = 1 to the last bit.
     t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(n, t1)
+    t2 /= np.linalg.norm(t2, axis=1, keepdims=True)
     return t1, t2
 
 

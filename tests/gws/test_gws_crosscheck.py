@@ -16,15 +16,27 @@ from scipy.optimize import linprog
 from grasp_rl.gws import contact_wrenches, grasp_quality
 
 
+def reference_tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The documented frame: the smallest rotation carrying -z onto n (Rodrigues' formula),
+    applied to x and -y; at n = +z, (-x, -y)."""
+    down = np.array([0.0, 0.0, -1.0])
+    axis = np.cross(down, n)
+    sin, cos = np.linalg.norm(axis), float(down @ n)
+    if sin == 0.0:  # n = -z: no turn; n = +z: the limit from the +x side
+        first = 1.0 if cos > 0 else -1.0
+        return np.array([first, 0.0, 0.0]), np.array([0.0, -1.0, 0.0])
+    k = axis / sin
+    cross = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    rotation = np.eye(3) + sin * cross + (1 - cos) * cross @ cross
+    return rotation @ [1.0, 0, 0], rotation @ [0, -1.0, 0]
+
+
 def reference_wrenches(points, normals, mu, center, rho, edges, soft_radius=0.0):
     """One contact at a time, as the module documents it."""
     rows = []
     for p, n in zip(points, normals, strict=True):
         n = n / np.linalg.norm(n)
-        axis = np.zeros(3)
-        axis[np.argmin(np.abs(n))] = 1.0
-        t1 = np.cross(n, axis) / np.linalg.norm(np.cross(n, axis))
-        t2 = np.cross(n, t1)
+        t1, t2 = reference_tangents(n)
         contact = []
         for k in range(edges):
             angle = 2 * np.pi * k / edges
