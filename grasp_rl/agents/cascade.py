@@ -235,10 +235,6 @@ class CascadeAgent:
         return {"translation": self.translation, "rotation": self.rotation}
 
     @property
-    def q_table_entries(self) -> int:
-        return self.translation.table.entries + self.rotation.table.entries
-
-    @property
     def epsilon(self) -> float:
         return self.translation.epsilon
 

@@ -1,7 +1,7 @@
 """What the Rerun log costs a training run: the same config and seed with and without it.
 
     python scripts/bench/bench_rerun.py                      # the defaults of `grasp-rl train`
-    python scripts/bench/bench_rerun.py --object cylinder --episodes 300 --detail-every 1
+    python scripts/bench/bench_rerun.py --object cylinder --budget 300 --detail-every 1
 
 Reports the wall time and the CPU time (all threads: Rerun encodes and writes in its own) of
 each run, the time spent inside the logger (its hook and close, timed directly), the ratios,
@@ -20,13 +20,13 @@ import time
 from pathlib import Path
 
 from grasp_rl.training.config import ObjectConfig, TrainConfig
-from grasp_rl.training.run import TrainingRun
+from grasp_rl.training.run import start_run
 from grasp_rl.viz.training_log import TrainingLogConfig, TrainingLogger
 
 
 def one_run(config: TrainConfig, folder: Path, log: TrainingLogConfig | None) -> dict:
     folder.mkdir()
-    run = TrainingRun(config, folder)
+    run = start_run(config, folder)
     hook_s = 0.0
     logger = TrainingLogger.for_run(run, config=log) if log is not None else None
     if logger is not None:
@@ -60,17 +60,17 @@ def one_run(config: TrainConfig, folder: Path, log: TrainingLogConfig | None) ->
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--object", default=TrainConfig().object.name)
-    parser.add_argument("--episodes", type=int, default=TrainConfig().episodes)
+    parser.add_argument("--budget", type=int, default=TrainConfig().budget, help="grasp trials")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--detail-every", type=int, default=TrainingLogConfig().detail_every)
     parser.add_argument("--repeats", type=int, default=1)
     args = parser.parse_args()
     config = dataclasses.replace(
-        TrainConfig(), object=ObjectConfig(name=args.object), episodes=args.episodes, seed=args.seed
+        TrainConfig(), object=ObjectConfig(name=args.object), budget=args.budget, seed=args.seed
     )
     log = TrainingLogConfig(detail_every=args.detail_every)
     print(
-        f"object {args.object}, {args.episodes} episodes, seed {args.seed}, detail every "
+        f"object {args.object}, {args.budget} grasp trials, seed {args.seed}, detail every "
         f"{args.detail_every}, {args.repeats} repeat(s)"
     )
     off, on = [], []
@@ -96,7 +96,7 @@ def main() -> None:
     )
     print(
         f"inside the logger: {hook:.2f} s = {100 * hook / wall_off:.1f} % of the run without it "
-        f"({on[0]['detailed']} of {args.episodes} episodes in full)"
+        f"({on[0]['detailed']} episodes in full)"
     )
     print(f"train.rrd: {on[0]['rrd_bytes'] / 1e6:.2f} MB")
 

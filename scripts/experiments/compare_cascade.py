@@ -1,10 +1,11 @@
 """Compare the learner cascade with the monolithic TD(λ) agent at one budget of grasp trials.
 
 For each object and seed it runs, at the same trial budget and with the same finest lattice
-(``TrainConfig.grid``, by default 2 cm / 90°):
+(2 cm / 90°, the lattice of the paper-style comparison; ``--default-lattice``: that of
+`grasp-rl train`):
 
-- ``monolithic``: `TrainingRun`, method ``td-lambda`` (one learner over whole cells);
-- ``cascade``: `CascadeRun`, translation and rotation learners, 2 stages (4 cm, then 2 cm);
+- ``monolithic``: method ``td-lambda`` (one learner over whole cells);
+- ``cascade``: method ``cascade``, translation and rotation learners, 2 stages (4 cm, then 2 cm);
 - ``cascade-1``: the two learners on the finest lattice only (no coarse stage);
 - ``staged-monolithic``: the 2 stages around the monolithic learner (``cascade.split =
   false``), which separates the effect of the stages from that of the split.
@@ -31,17 +32,20 @@ from dataclasses import replace
 from pathlib import Path
 
 from grasp_rl.graspset import load_h5, n_distinct
+from grasp_rl.search.grid import GridConfig
 from grasp_rl.training import rundir
-from grasp_rl.training.cascade import CascadeRun
 from grasp_rl.training.config import CascadeConfig, ObjectConfig, TrainConfig
-from grasp_rl.training.run import TrainingRun
+from grasp_rl.training.run import start_run
 
 VARIANTS = ("monolithic", "cascade", "cascade-1", "staged-monolithic")
 
 
-def config_for(variant: str, name: str, budget: int, seed: int) -> TrainConfig:
+def config_for(
+    variant: str, name: str, budget: int, seed: int, default_lattice: bool = False
+) -> TrainConfig:
     base = TrainConfig(
         object=ObjectConfig(name=name),
+        grid=TrainConfig().grid if default_lattice else GridConfig(),
         budget=budget,
         episodes=budget * 50,  # the trial budget is what ends the run (as `grasp-rl bench`)
         seed=seed,
@@ -67,23 +71,20 @@ def regions(path: Path, step: float) -> int:
     )
 
 
-def run_one(variant: str, name: str, budget: int, seed: int) -> dict:
-    config = config_for(variant, name, budget, seed)
+def run_one(variant: str, name: str, budget: int, seed: int, default_lattice: bool = False) -> dict:
+    config = config_for(variant, name, budget, seed, default_lattice)
     trace: list[tuple[int, int, int]] = []  # (trials, grasps, entries) after each trial
 
     def on_episode(run, record) -> None:
         if record.trial is None:
             return
-        if isinstance(run, CascadeRun):
-            trace.append((record.trial, len(run.grasp_set), run.q_table_entries))
-        else:
-            trace.append((record.trial, run.env.distinct_grasps, run.agent.table.entries))
+        trace.append((record.trial, record.grasps, record.table_entries))
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp)
-        cls = TrainingRun if variant == "monolithic" else CascadeRun
         started = time.perf_counter()
-        summary = cls(config, path, on_episode=on_episode).run(progress=False).summary
+        run = start_run(config, path, on_episode=on_episode)
+        summary = run.run(progress=False).summary
         summary["wall_time_s"] = round(time.perf_counter() - started, 1)
         summary["grasp_regions"] = regions(path, config.grid.position_step)
     summary["variant"] = variant
@@ -104,6 +105,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
     parser.add_argument("--json", type=Path, help="write every summary to this file")
+    parser.add_argument(
+        "--default-lattice", action="store_true", help="the lattice of grasp-rl train (1 cm / 30°)"
+    )
     args = parser.parse_args(argv)
 
     header = (
@@ -115,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.objects:
         for seed in args.seeds:
             for variant in args.variants:
-                s = run_one(variant, name, args.budget, seed)
+                s = run_one(variant, name, args.budget, seed, args.default_lattice)
                 results.append(s)
                 learners = s.get("learners", {"monolithic": {"entries": s["q_table_entries"]}})
                 split = " ".join(f"{k}={v['entries']}" for k, v in learners.items())
