@@ -149,17 +149,41 @@ def max_radius(mesh_or_vertices: trimesh.Trimesh | npt.ArrayLike, com: npt.Array
     return float(np.sqrt(np.max(np.sum((v - c) ** 2, axis=1))))
 
 
-def _graspit_scores(
-    pos_a: np.ndarray, rot_a: np.ndarray, pos_b: np.ndarray, rot_b: np.ndarray, radius: float
+def _graspit_near(
+    pos_a: np.ndarray,
+    rot_a: np.ndarray,
+    pos_b: np.ndarray,
+    rot_b: np.ndarray,
+    limits: tuple[float, float],
 ) -> np.ndarray:
-    """(A, B) GraspIt! distances max(|dt| / radius, 0.5 angle / pi) between two pose lists.
+    """(A, B) bool: max(|dt| / radius, 0.5 angle / pi) < threshold between two pose lists.
 
-    pos: (n, 3) palm positions; rot: (n, 9) flattened palm rotations.
+    pos: (n, 3) palm positions (centred, so that expanding the squares loses little);
+    rot: (n, 9) flattened palm rotations; limits: from `_graspit_limits`.
     """
-    dt = np.linalg.norm(pos_a[:, None, :] - pos_b[None, :, :], axis=2)  # (A, B)
-    # tr(Ra^T Rb) = 1 + 2 cos(angle): the elementwise product of the flattened rotations.
-    cos = np.clip((rot_a @ rot_b.T - 1.0) / 2.0, -1.0, 1.0)
-    return np.maximum(dt / radius, 0.5 * np.arccos(cos) / math.pi)
+    max_dt2, min_trace = limits
+    # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b, and tr(Ra^T Rb) = 1 + 2 cos(angle) is the dot product
+    # of the flattened rotations: two matrix products instead of (A, B, 3) and (A, B, 9) arrays.
+    dt2 = (pos_a * pos_a).sum(axis=1)[:, None] + (pos_b * pos_b).sum(axis=1)[None, :]
+    dt2 -= 2.0 * (pos_a @ pos_b.T)
+    return (dt2 < max_dt2) & (rot_a @ rot_b.T > min_trace)
+
+
+def _graspit_limits(radius: float, threshold: float) -> tuple[float, float]:
+    """(squared distance, rotation trace) bounds equivalent to the GraspIt! rule.
+
+    |dt| / radius < threshold  <=>  |dt|^2 < (threshold radius)^2 (no pair if threshold <= 0);
+    0.5 angle / pi < threshold  <=>  angle < 2 pi threshold  <=>  tr > 1 + 2 cos(2 pi threshold)
+    for angle in [0, pi] (every angle passes when threshold > 0.5, none when threshold <= 0).
+    """
+    max_dt2 = (threshold * radius) ** 2 if threshold > 0.0 else -math.inf
+    if threshold <= 0.0:
+        min_trace = math.inf
+    elif threshold > 0.5:
+        min_trace = -math.inf
+    else:
+        min_trace = 1.0 + 2.0 * math.cos(2.0 * math.pi * threshold)
+    return max_dt2, min_trace
 
 
 def graspit_distinct(
@@ -184,13 +208,14 @@ def graspit_distinct(
     n = t.shape[0]
     if not np.all(np.isfinite(t)):
         raise ValueError("transforms must be finite")
-    pos = t[:, :3, 3]
+    pos = t[:, :3, 3] - (t[:, :3, 3].mean(axis=0) if n else 0.0)
     rot = t[:, :3, :3].reshape(n, 9)
+    limits = _graspit_limits(radius, threshold)
     kept = np.zeros(n, dtype=bool)
     kept_pos = np.empty((n, 3))
     kept_rot = np.empty((n, 9))
     n_kept = 0
-    block, chunk = 256, 4096  # (block, chunk) score arrays: a few MB at most
+    block, chunk = 256, 4096  # (block, chunk) arrays: a few MB at most
     for start in range(0, n, block):
         stop = min(start + block, n)
         p, r = pos[start:stop], rot[start:stop]
@@ -198,10 +223,9 @@ def graspit_distinct(
         dup = np.zeros(stop - start, dtype=bool)
         for k in range(0, n_kept, chunk):
             end = min(k + chunk, n_kept)
-            scores = _graspit_scores(p, r, kept_pos[k:end], kept_rot[k:end], radius)
-            dup |= np.any(scores < threshold, axis=1)
+            dup |= np.any(_graspit_near(p, r, kept_pos[k:end], kept_rot[k:end], limits), axis=1)
         # ...then greedily within the block: each grasp kept here rules out its later neighbours.
-        near = _graspit_scores(p, r, p, r, radius) < threshold
+        near = _graspit_near(p, r, p, r, limits)
         for j in range(stop - start):
             if dup[j]:
                 continue

@@ -106,6 +106,11 @@ def test_threshold_is_strict_and_adjustable():
     assert graspit_distinct(np.array([a, b]), RADIUS, threshold=0.29).tolist() == [0, 1]
     # The radius scales the translation part: a larger object makes the same gap smaller.
     assert graspit_distinct(np.array([a, b]), 0.2).tolist() == [0]
+    # Threshold 0 keeps everything, even repeats; above 0.5 no rotation separates two grasps.
+    assert graspit_distinct(np.array([a, a]), RADIUS, threshold=0.0).tolist() == [0, 1]
+    flipped = _pose(rotvec=[math.pi, 0.0, 0.0])
+    assert graspit_distinct(np.array([a, flipped]), RADIUS, threshold=0.5).tolist() == [0, 1]
+    assert graspit_distinct(np.array([a, flipped]), RADIUS, threshold=0.51).tolist() == [0]
 
 
 def test_greedy_chain_depends_on_order():
@@ -144,7 +149,6 @@ def test_matches_the_pairwise_rule_across_blocks():
     kept = graspit_distinct(poses, RADIUS)
     assert kept.dtype == np.int64
     assert kept.tolist() == _naive(poses, RADIUS)
-    # Every grasp left out is a duplicate of a kept one that came before it; kept ones of none.
     assert 20 < kept.size < 700
 
 
