@@ -2,7 +2,8 @@
 
 from grasp_rl.core.errors import GraspRLError
 
-INSTALL_HINT = "pip install 'grasp-rl[cluster]'"
+INSTALL_HINT = 'pip install -e ".[cluster]"'
+"""How to install Ray: the extra, as the README installs it in a checkout."""
 
 
 class BatchError(GraspRLError):

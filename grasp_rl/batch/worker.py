@@ -96,7 +96,14 @@ def _load(config: TrainConfig, mesh: bytes | None, mesh_name: str, folder: Path)
     path = folder / mesh_name
     path.write_bytes(mesh)
     o = config.object
-    obj = load_object(path, scale=o.scale, mass=o.mass, density=o.density)
+    obj = load_object(
+        path,
+        scale=o.scale,
+        mass=o.mass,
+        density=o.density,
+        keep_orientation=o.keep_orientation,
+        any_size=o.any_size,
+    )
     return dataclasses.replace(obj, source=o.name)
 
 

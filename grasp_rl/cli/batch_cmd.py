@@ -10,7 +10,17 @@ from typing import Annotated
 import typer
 
 from grasp_rl.cli.app import app
-from grasp_rl.cli.train_cmd import METHOD_OPTION, method_overrides, resolve_config
+from grasp_rl.cli.train_cmd import (
+    METHOD_OPTION,
+    AnySizeOption,
+    DensityOption,
+    KeepOrientationOption,
+    MassOption,
+    ScaleOption,
+    method_overrides,
+    object_overrides,
+    resolve_config,
+)
 from grasp_rl.core.errors import ConfigError
 from grasp_rl.core.interrupt import EXIT_INTERRUPTED
 
@@ -57,6 +67,11 @@ def batch(
     no_cutoff: Annotated[
         bool, typer.Option("--no-cutoff", help="Turn the value cutoff off.")
     ] = False,
+    scale: ScaleOption = None,
+    mass: MassOption = None,
+    density: DensityOption = None,
+    keep_orientation: KeepOrientationOption = False,
+    any_size: AnySizeOption = False,
     config: Annotated[
         Path | None,
         typer.Option("--config", help="TOML file with settings (as config.toml of a run)."),
@@ -74,6 +89,7 @@ def batch(
     from grasp_rl.batch import (
         DEFAULT_TASK_MEMORY_MB,
         Dataset,
+        dataset_lock,
         expand_objects,
         import_ray,
         plan_tasks,
@@ -96,19 +112,28 @@ def batch(
         overrides["episodes"] = episodes
     if seed is not None:
         overrides["seed"] = seed
+    overrides["object"] = object_overrides(
+        None,
+        scale=scale,
+        mass=mass,
+        density=density,
+        keep_orientation=keep_orientation,
+        any_size=any_size,
+    )
     base = resolve_config(config, overrides)
     tasks = plan_tasks(expand_objects(objects), base, seeds)
-    dataset = Dataset.open(out, base)
-    # Start Ray only when there is something to run.
-    todo = any(not dataset.is_done(task) for task in tasks)
-    with ray_session(workers, address) if todo else contextlib.nullcontext(1) as slots:
-        report = run_batch(
-            tasks,
-            dataset,
-            slots=slots,
-            task_memory_mb=task_memory or DEFAULT_TASK_MEMORY_MB,
-            progress=not quiet,
-        )
+    with dataset_lock(out):  # one batch per dataset at a time
+        dataset = Dataset.open(out, base)
+        # Start Ray only when there is something to run.
+        todo = any(not dataset.is_done(task) for task in tasks)
+        with ray_session(workers, address) if todo else contextlib.nullcontext(1) as slots:
+            report = run_batch(
+                tasks,
+                dataset,
+                slots=slots,
+                task_memory_mb=task_memory or DEFAULT_TASK_MEMORY_MB,
+                progress=not quiet,
+            )
     state = "interrupted" if report.interrupted else "done"
     print(
         f"{state}: {report.ok} tasks ok, {report.failed} failed, {report.skipped} done before, "

@@ -33,6 +33,13 @@ def grasp(
     scale: Annotated[float, typer.Option(help="Scale of a mesh file.")] = 1.0,
     mass: Annotated[float | None, typer.Option(help="Object mass, kg.")] = None,
     density: Annotated[float | None, typer.Option(help="Object density, kg/m^3.")] = None,
+    keep_orientation: Annotated[
+        bool,
+        typer.Option(help="Keep the file's orientation instead of the most stable rest pose."),
+    ] = False,
+    any_size: Annotated[
+        bool, typer.Option("--any-size", help="Load an object larger than 1 m or below 5 mm.")
+    ] = False,
 ) -> None:
     """Execute one grasp: collision check, close the fingers, settle, read contacts, score.
 
@@ -49,7 +56,14 @@ def grasp(
         raise ConfigError(f"--pose must be six finite numbers, got {list(pose)}")
     if not (math.isfinite(spread) and 0.0 <= spread <= 180.0):
         raise ConfigError(f"--spread must lie within 0..180 degrees, got {spread}")
-    obj = load_object(object_, scale=scale, mass=mass, density=density)
+    obj = load_object(
+        object_,
+        scale=scale,
+        mass=mass,
+        density=density,
+        keep_orientation=keep_orientation,
+        any_size=any_size,
+    )
     checker = HandCollisionChecker.for_object(obj)
     executor = GraspExecutor(obj, collision_checker=checker.collides)
     transform = pose_matrix(values[:3], np.radians(values[3:]))

@@ -71,6 +71,9 @@ def show(
     keep_orientation: bool = typer.Option(
         False, help="Keep the file's orientation instead of the most stable rest pose."
     ),
+    any_size: bool = typer.Option(
+        False, "--any-size", help="Load an object larger than 1 m or smaller than 5 mm."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of text."),
 ) -> None:
     """Load one object as the planner will see it and print its size, mass properties and
@@ -78,12 +81,19 @@ def show(
     from grasp_rl.objects import load_object  # trimesh and scipy: only when needed
 
     t0 = time.perf_counter()
-    o = load_object(obj, scale=scale, mass=mass, density=density, keep_orientation=keep_orientation)
+    o = load_object(
+        obj,
+        scale=scale,
+        mass=mass,
+        density=density,
+        keep_orientation=keep_orientation,
+        any_size=any_size,
+    )
     info = {
         "name": o.name,
         "source": o.source,
         "extents_cm": [round(100.0 * float(x), 3) for x in o.extents],
-        "mass_kg": round(o.mass, 6),
+        "mass_kg": float(f"{o.mass:.6g}"),
         "com_cm": [round(100.0 * float(x), 3) for x in o.com],
         "inertia_diag_kg_m2": [float(f"{x:.4g}") for x in np.diag(o.inertia)],
         "friction": o.friction,

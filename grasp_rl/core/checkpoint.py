@@ -76,10 +76,15 @@ def save_state(path: str | Path, tree: dict[str, Any]) -> None:
 
 
 def load_state(path: str | Path) -> dict[str, Any]:
-    """Read a tree written by `save_state`."""
-    with np.load(path, allow_pickle=False) as data:
-        arrays = {name: data[name] for name in data.files if name != _META}
-        skeleton = json.loads(str(data[_META]))
+    """Read a tree written by `save_state`; ValueError when the file is not one (another
+    kind of .npy/.npz file included)."""
+    with open(path, "rb") as f:  # closed whatever np.load makes of the bytes
+        data = np.load(f, allow_pickle=False)
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError(f"{path} holds one array, not a checkpoint")
+        with data:
+            arrays = {name: data[name] for name in data.files if name != _META}
+            skeleton = json.loads(str(data[_META]))
     return _join(skeleton, arrays)
 
 
@@ -95,7 +100,7 @@ def read_checkpoint(path: Path, method: str) -> dict[str, Any]:
     the file is unreadable, corrupt, foreign or of another method."""
     try:
         state = load_state(path)
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError):
+    except (OSError, ValueError, KeyError, TypeError, EOFError, RecursionError, zipfile.BadZipFile):
         raise RunDirError(
             f"{path} is not a readable grasp_rl checkpoint (damaged or not one); "
             "start a new run, or restore the file from a copy"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,14 +20,16 @@ class Interrupt:
 
 
 @contextlib.contextmanager
-def deferred_interrupt() -> Iterator[Interrupt]:
+def deferred_interrupt(immediate: Callable[[], bool] | None = None) -> Iterator[Interrupt]:
     """Turn the first SIGINT into a flag (so the work can save and stop cleanly); a second
-    SIGINT raises KeyboardInterrupt at once. Outside the main thread: no signal handling."""
+    SIGINT raises KeyboardInterrupt at once, and so does the first while `immediate()` is
+    true (nothing to save yet: waiting would only delay the stop). Outside the main thread:
+    no signal handling."""
     flag = Interrupt()
     previous = signal.getsignal(signal.SIGINT)
 
     def handler(signum: int, frame: Any) -> None:
-        if flag.requested:
+        if flag.requested or (immediate is not None and immediate()):
             signal.signal(signal.SIGINT, previous)
             raise KeyboardInterrupt
         flag.requested = True

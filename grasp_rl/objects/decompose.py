@@ -6,14 +6,24 @@ search", SIGGRAPH 2022). CoACD takes seconds, so the parts are cached on disk un
 `grasp_rl.core.paths.cache_dir()` (env var GRASP_RL_CACHE), keyed by a hash of the mesh's vertices
 and faces and of the parameters, and written atomically so that concurrent runs never read
 a half-written file.
+
+CoACD runs in a child process (`_run_coacd`): its native code holds the interpreter, so in
+the same process a Ctrl-C would wait until it ends. The parent waits, logs what it is doing
+and for how long (logger ``grasp_rl.objects.decompose``: the command line prints it), and on
+Ctrl-C stops the child at once and raises KeyboardInterrupt saying that nothing was cached.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
+import signal
+import subprocess
+import sys
 import tempfile
+import time
 from dataclasses import asdict, dataclass
 from importlib.metadata import version
 from pathlib import Path
@@ -21,10 +31,40 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from grasp_rl.core.errors import ObjectLoadError
+from grasp_rl.core.limits import MEMORY_LIMIT_ENV, memory_limit_mb
 from grasp_rl.core.paths import cache_dir
 from grasp_rl.objects.hull import QhullError, convex_hull, hull_volume
 
 _CACHE_FORMAT = 1
+NOTE_EVERY_S = 10.0
+"""Seconds between the progress notes of a running decomposition."""
+STOP_GRACE_S = 1.0
+"""How long a stopped CoACD process gets to exit before it is killed."""
+
+log = logging.getLogger(__name__)
+
+_CHILD = """
+import json, resource, sys
+limit = int(float(sys.argv[4]) * 2**20)
+resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+import numpy as np
+import coacd
+source, target, params = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
+with np.load(source) as f:
+    mesh = coacd.Mesh(f["vertices"], f["faces"])
+coacd.set_log_level("error")
+pieces = coacd.run_coacd(mesh, **params)
+arrays = {}
+for i, (v, f) in enumerate(pieces):
+    arrays[f"v{i}"], arrays[f"f{i}"] = np.asarray(v, dtype=float), np.asarray(f, dtype=np.int64)
+with open(target, "wb") as out:
+    np.savez(out, **arrays)
+"""
+"""The child process: limit its address space to the memory limit (a mesh CoACD cannot
+split within it fails with an error instead of filling the machine), read the mesh, run
+CoACD, write each piece's vertices and faces (it imports numpy and CoACD only, so it starts
+in a fraction of a second)."""
 
 
 @dataclass(frozen=True)
@@ -62,19 +102,78 @@ def cache_key(mesh: trimesh.Trimesh, params: DecompositionParams) -> str:
     return h.hexdigest()
 
 
-def _run_coacd(mesh: trimesh.Trimesh, params: DecompositionParams) -> list[tuple]:
-    """CoACD's raw output: a list of (vertices (n, 3), faces (m, 3)) per part."""
-    import coacd  # loads a native library: only when a decomposition is really needed
+def _stop(child: subprocess.Popen) -> None:
+    child.terminate()
+    try:
+        child.wait(STOP_GRACE_S)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
 
-    coacd.set_log_level("error")
-    return coacd.run_coacd(
-        coacd.Mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces)),
-        threshold=params.threshold,
-        max_convex_hull=params.max_convex_hull,
-        resolution=params.resolution,
-        mcts_iterations=params.mcts_iterations,
-        seed=params.seed,
-    )
+
+def _run_coacd(mesh: trimesh.Trimesh, params: DecompositionParams) -> list[tuple]:
+    """CoACD's raw output: a list of (vertices (n, 3), faces (m, 3)) per part, computed in a
+    child process (see the module docstring). Raises ObjectLoadError when CoACD fails, and
+    KeyboardInterrupt (with what was kept) when Ctrl-C stops it."""
+    options = {
+        "threshold": params.threshold,
+        "max_convex_hull": params.max_convex_hull,
+        "resolution": params.resolution,
+        "mcts_iterations": params.mcts_iterations,
+        "seed": params.seed,
+    }
+    with tempfile.TemporaryDirectory(prefix="grasp-rl-coacd-") as tmp:
+        source, target, errors = Path(tmp, "mesh.npz"), Path(tmp, "parts.npz"), Path(tmp, "err")
+        np.savez(source, vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces))
+        started = time.monotonic()
+        with open(errors, "wb") as err:
+            # Apart from the terminal: a Ctrl-C at it reaches this process only, which then
+            # stops the child (a child that got it too would print a traceback).
+            child = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-c",
+                    _CHILD,
+                    str(source),
+                    str(target),
+                    json.dumps(options),
+                    str(memory_limit_mb()),
+                ],
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=err,
+                start_new_session=True,
+            )
+        try:
+            while True:
+                try:
+                    code = child.wait(NOTE_EVERY_S)
+                    break
+                except subprocess.TimeoutExpired:
+                    log.info("still decomposing: %.0f s", time.monotonic() - started)
+        except KeyboardInterrupt:
+            _stop(child)
+            raise KeyboardInterrupt(
+                f"the convex decomposition stopped after {time.monotonic() - started:.1f} s; "
+                "nothing was cached"
+            ) from None
+        except BaseException:
+            _stop(child)
+            raise
+        if code != 0 or not target.is_file():
+            lines = errors.read_bytes().decode(errors="replace").strip().splitlines()
+            why = lines[-1] if lines else f"exit code {code}"
+            if code < 0:
+                why = f"stopped by signal {signal.Signals(-code).name}"
+            elif "memory" in why.lower() or "bad_alloc" in why:  # Python, OpenBLAS, C++
+                why = (
+                    f"out of memory within its limit ({MEMORY_LIMIT_ENV}, {memory_limit_mb():g} MB)"
+                )
+            raise ObjectLoadError(
+                f"the convex decomposition (CoACD) failed: {why}; repair or simplify the mesh"
+            )
+        with np.load(target) as f:
+            return [(f[f"v{i}"], f[f"f{i}"]) for i in range(len(f.files) // 2)]
 
 
 def _hulls(pieces: list[tuple]) -> tuple[trimesh.Trimesh, ...]:
@@ -141,9 +240,23 @@ def convex_parts(
         parts = _read(path)
         if parts:
             return parts
+    log.info(
+        "decomposing the mesh (%d triangles) into convex parts with CoACD; %sCtrl-C stops",
+        len(mesh.faces),
+        f"this runs once, the parts are cached in {path.parent} (GRASP_RL_CACHE); "
+        if use_cache
+        else "",
+    )
+    started = time.monotonic()
     parts = _hulls(_run_coacd(mesh, params))
     if not parts:  # CoACD gave nothing usable: fall back to the hull, which always collides
         parts = (convex_hull(mesh.vertices),)
     if use_cache:
         _write(path, parts)
+    log.info(
+        "decomposed into %d convex parts in %.1f s%s",
+        len(parts),
+        time.monotonic() - started,
+        f", cached as {path}" if use_cache else "",
+    )
     return parts

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+import math
 import os
 from pathlib import Path
 
@@ -23,6 +25,19 @@ DEFAULT_FRICTION = 0.8
 _FLAT = 1e-6
 """A mesh whose hull holds less than this fraction of its bounding cube is flat."""
 
+MAX_EXTENT = 1.0
+"""Largest extent of an object, metres, loaded without ``any_size``: beyond it the object is
+larger than anything the hand (a 20 cm span) can grasp, and far more often a mesh in the
+wrong units (an 80 mm part read as 80 m), whose lattice would be too large to search."""
+MIN_EXTENT = 0.005
+"""Smallest largest-extent, metres, loaded without ``any_size``: below it the fingers
+(1.4 cm thick) cannot hold the object, and a mesh in metres scaled as millimetres lands here."""
+
+_UNITS = ((0.001, "millimetres"), (0.01, "centimetres"), (1.0, "metres"))
+"""Scales a file's units are likely to need, with the units' names."""
+
+log = logging.getLogger(__name__)
+
 
 def _looks_like_name(x: str | os.PathLike) -> bool:
     s = os.fspath(x)
@@ -37,6 +52,49 @@ def _check_solid(mesh: trimesh.Trimesh, path: Path) -> None:
         raise ObjectLoadError(
             f"{path} is flat or a single point (its convex hull has no volume); "
             "give a mesh of a solid object"
+        )
+
+
+def _suggest_scale(raw_extent: float) -> str:
+    """The hint of a refused size: the usual unit that brings a file whose largest raw extent
+    (in its own units) is `raw_extent` nearest a hand-sized 10 cm within the limits."""
+    fits = [(s, n) for s, n in _UNITS if MIN_EXTENT <= raw_extent * s <= MAX_EXTENT]
+    if not fits:
+        return "check its units"
+    scale, name = min(fits, key=lambda u: abs(math.log(raw_extent * u[0] / 0.1)))
+    return f"looks like {name}: use scale = {scale:g}"
+
+
+def check_size(extent: float, scale: float, what: str) -> None:
+    """ObjectLoadError when the largest extent (metres, after `scale`) of `what` lies outside
+    `MIN_EXTENT` .. `MAX_EXTENT`, with the scale its units probably need."""
+    if MIN_EXTENT <= extent <= MAX_EXTENT:
+        return
+    size = f"{extent:.4g} m" if extent >= 0.1 else f"{extent * 1000:.3g} mm"
+    side = (
+        f"larger than {MAX_EXTENT:g} m"
+        if extent > MAX_EXTENT
+        else f"smaller than {MIN_EXTENT * 1000:g} mm"
+    )
+    raise ObjectLoadError(
+        f"{what} is {size} across at scale {scale:g}, {side}; "
+        f"{_suggest_scale(extent / scale)} (--scale, or [object] scale), or load it as it is "
+        "with --any-size ([object] any_size = true)"
+    )
+
+
+def _warn_repairs(path: Path, mesh: trimesh.Trimesh, from_hull: bool) -> None:
+    """One warning line per loaded mesh that is not used as given: what was changed."""
+    notes = list(mesh.metadata.get("repairs", ()))
+    if from_hull:
+        notes.append("it is not closed, so its mass and collision shape are its convex hull's")
+    if notes:
+        log.warning(
+            "mesh %s was repaired (%d triangles read, %d used): %s",
+            path.name,
+            mesh.metadata.get("faces_read", len(mesh.faces)),
+            len(mesh.faces),
+            "; ".join(notes),
         )
 
 
@@ -57,6 +115,7 @@ def load_object(
     density: float | None = None,
     friction: float | None = None,
     keep_orientation: bool = False,
+    any_size: bool = False,
     decomposition: DecompositionParams | None = None,
 ) -> GraspObject:
     """Load a built-in object by name (see `builtin_names()`) or any mesh file by path.
@@ -78,9 +137,16 @@ def load_object(
     A built-in is scaled about its origin and keeps its shipped orientation and parts.
     `friction` (default: the built-in's, or 0.8) is the Coulomb coefficient against the hand.
 
-    Raises ObjectLoadError for an unknown name, a missing, empty, unreadable, non-finite or
-    flat mesh, a non-positive scale, mass, density or friction, or both mass and density; and
-    with `keep_orientation` when the mesh as given would tip over.
+    Sizes: an object whose largest extent (after `scale`) is beyond `MAX_EXTENT` (1 m) or
+    below `MIN_EXTENT` (5 mm) is refused as a likely unit mistake, naming the scale that
+    would fit, unless `any_size`; a mass or inertia too small to simulate is refused always
+    (`mass.check_simulable`). A repaired mesh (holes closed, turned right side out, bad
+    triangles dropped, or taken as its hull) is logged as a warning saying what was changed.
+
+    Raises ObjectLoadError for an unknown name, a missing, empty, unreadable, non-finite,
+    flat, too large or refused-size mesh, a non-positive scale, mass, density or friction,
+    or both mass and density; and with `keep_orientation` when the mesh as given would tip
+    over.
     """
     scale = check_positive("scale", scale)
     mass = check_positive("mass", mass)
@@ -90,6 +156,9 @@ def load_object(
         raise ObjectLoadError("give either mass or density, not both")
 
     if isinstance(name_or_path, str) and name_or_path in builtin_names():
+        if not any_size:
+            extent = float(np.max(builtin_info(name_or_path).extents)) * scale
+            check_size(extent, scale, f"built-in {name_or_path!r}")
         return load_builtin(
             name_or_path, scale=scale, mass=mass, density=density, friction=friction
         )
@@ -99,10 +168,13 @@ def load_object(
     path = Path(name_or_path).expanduser().resolve()
     mesh = read_mesh(path)
     mesh.apply_scale(scale)
+    if not any_size:
+        check_size(float(np.max(mesh.extents)), scale, str(path))
     _check_solid(mesh, path)
-    com = mass_properties(mesh).com
+    com = mass_properties(mesh, mass=mass, density=density).com
     placed, _ = rest_on_table(mesh, com, keep_orientation=keep_orientation)
     props = mass_properties(placed, mass=mass, density=density)
+    _warn_repairs(path, placed, props.from_hull)
     if keep_orientation and support_margin(support_polygon(placed.vertices), props.com[:2]) <= 0:
         raise ObjectLoadError(
             f"{path} would tip over as oriented (its centre of mass is outside the face it "

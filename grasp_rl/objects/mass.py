@@ -20,6 +20,13 @@ from grasp_rl.objects.hull import convex_hull
 DEFAULT_DENSITY = 500.0
 """kg/m^3 when neither mass nor density is given: between wood (~600) and the effective
 density of hollow plastic goods (~300)."""
+MIN_MASS = 1e-6
+"""Least mass simulated, kg (1 mg; a 5 mm cube of the default density weighs 62 mg). MuJoCo
+itself refuses bodies below 1e-15, and far lighter than the fingers' forces can hold still
+the contacts are noise long before that."""
+MIN_INERTIA = 1e-12
+"""Least principal moment of inertia simulated, kg m^2 (MuJoCo refuses eigenvalues below
+1e-15; the 5 mm cube has 2.6e-10)."""
 
 
 @dataclass(frozen=True)
@@ -70,7 +77,7 @@ def mass_properties(
         density = mass / volume
     elif density is None:
         density = DEFAULT_DENSITY
-    return MassProperties(
+    props = MassProperties(
         mass=mass if mass is not None else density * volume,
         density=density,
         volume=volume,
@@ -78,3 +85,23 @@ def mass_properties(
         inertia=density * np.asarray(unit.inertia, dtype=float),
         from_hull=from_hull,
     )
+    check_simulable(props.mass, props.inertia)
+    return props
+
+
+def check_simulable(mass: float, inertia: np.ndarray) -> None:
+    """ObjectLoadError when the mass or a principal moment of inertia is too small for the
+    simulation (`MIN_MASS`, `MIN_INERTIA`): caught here, with the likely cause, instead of as
+    MuJoCo's compile error."""
+    if not mass >= MIN_MASS:
+        raise ObjectLoadError(
+            f"the object's mass {mass:.3g} kg is too small to simulate (at least {MIN_MASS:g} "
+            "kg); check its scale (units), or give its mass"
+        )
+    smallest = float(np.min(np.linalg.eigvalsh(np.asarray(inertia, dtype=float))))
+    if not smallest >= MIN_INERTIA:
+        raise ObjectLoadError(
+            f"the object's smallest moment of inertia {smallest:.3g} kg m^2 is too small to "
+            f"simulate (at least {MIN_INERTIA:g}): it is too small or too thin; check its "
+            "scale (units), or give a larger mass"
+        )

@@ -42,9 +42,7 @@ BUILTINS = ("cylinder", "box", "sphere")
 
 @pytest.fixture(scope="module")
 def local_ray():
-    ray = pytest.importorskip(
-        "ray", reason="Ray is not installed (pip install 'grasp-rl[cluster]')"
-    )
+    ray = pytest.importorskip("ray", reason='Ray is not installed (pip install -e ".[cluster]")')
     ray.init(
         address="local",
         num_cpus=2,
@@ -226,7 +224,7 @@ def test_without_ray_the_command_says_how_to_install_it(tmp_path, monkeypatch, c
     assert exit_.value.code == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("grasp-rl: error: ")
-    assert "pip install 'grasp-rl[cluster]'" in lines[0]
+    assert 'pip install -e ".[cluster]"' in lines[0]
     assert not out.exists()
 
 
