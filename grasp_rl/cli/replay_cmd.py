@@ -31,9 +31,26 @@ def replay(
     grpc_port: Annotated[
         int, typer.Option(help="Port the web viewer reads the data from (0: any).")
     ] = GRPC_PORT,
+    grasp: Annotated[
+        int | None,
+        typer.Option("--grasp", help="Open at the grasp of this rank (1 = best ε).", min=1),
+    ] = None,
+    motion: Annotated[
+        int,
+        typer.Option(
+            help="Simulate the N best grasps again and record them in motion (timeline "
+            "'motion'); about a second each.",
+            min=0,
+        ),
+    ] = 0,
+    show_motion: Annotated[
+        bool, typer.Option("--show-motion", help="Open on the grasps in motion (needs --motion).")
+    ] = False,
 ) -> None:
-    """Review the grasps found, best ε first, on a `grasp` timeline: the closed hand on the
-    object, contacts, normals, friction cones, ε, volume and the lift result.
+    """Review the grasps found, best ε first, on a `grasp` timeline (← → step through them):
+    each grasp framed from the side its fingers face (see-through hand, contacts, friction
+    cones, the hold test per direction), every grasp at a glance coloured by verification or
+    ε, and a card with the verification first.
 
     Open a saved file later with `rerun FILE.rrd`.
     """
@@ -42,6 +59,8 @@ def replay(
 
     if serve and spawn:
         raise ConfigError("choose one of --serve and --spawn")
+    if show_motion and not motion:
+        raise ConfigError("--show-motion needs grasps in motion: add --motion N")
     for flag, port in (("--web-port", web_port), ("--grpc-port", grpc_port)):
         if not 0 <= port <= 65535:
             raise ConfigError(f"{flag} must lie within 0..65535, got {port}")
@@ -51,8 +70,10 @@ def replay(
     out = save if save is not None else default_output(source)
     if not out.parent.is_dir():
         raise OutputError(f"cannot write {out}: {out.parent} is not a folder")
-    summary = write_replay(grasps, out)
+    summary = write_replay(grasps, out, at=grasp, motion=motion, show_motion=show_motion)
     print(f"{summary.grasps} grasps (best ε {summary.best_epsilon:.4f}) -> {summary.path}")
+    if summary.motions:
+        print(f"{summary.motions} in motion (timeline 'motion'), {summary.motion_s:.1f} s")
     if spawn:
         spawn_viewer(out)
         return

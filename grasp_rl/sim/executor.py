@@ -19,6 +19,12 @@ Lift test: with gravity on, the mocap body rises `lift_height` along world z on 
 the lift, is still touched by two parts of the hand, moved less than `lift_tolerance` relative
 to the palm, and no longer slips (less than `creep_tolerance` over the second half of the
 hold).
+
+Recording: with `GraspExecutor.recorder` set (None by default, which costs nothing), every
+phase steps in chunks and the recorder sees the data after each one (``place``, ``close``,
+``settle``, ``lift``; `grasp_rl.sim.hold` adds ``hold K``): the replay draws a grasp in
+motion from these states. The chunks are those of the controller, and MuJoCo steps alike in
+one call or several, so an outcome is the same with and without a recorder.
 """
 
 from __future__ import annotations
@@ -40,6 +46,8 @@ from grasp_rl.sim.scene import SceneIndex, build_model
 __all__ = ["Contact", "ExecutorSettings", "GraspExecutor", "GraspOutcome", "pose_from_rpy"]
 
 CollisionChecker = Callable[[np.ndarray, float], bool]
+FrameHook = Callable[[str, mujoco.MjData], None]
+"""Called with the phase and the data after each chunk of physics steps (`recorder`)."""
 
 
 @dataclass(frozen=True)
@@ -163,6 +171,8 @@ class GraspExecutor:
         self._world_geoms = self.index.object_geoms | {self.index.table_geom}
         self.torqueswitch = hand.TorqueSwitch(self.model, self.settings.closing)
         self._spread_act = self.index.actuators[hand.SPREAD_ACTUATOR]
+        self.recorder: FrameHook | None = None
+        """Sees the state after every chunk of steps when set (off by default)."""
 
     def penetration(self, pose: npt.ArrayLike, spread: float) -> float:
         """Deepest penetration (m) of the open hand at `pose` into the object or the table,
@@ -180,7 +190,7 @@ class GraspExecutor:
             return GraspOutcome(collision=True, joint_positions=self._open_joints(spread))
 
         self.torqueswitch.reset(d)
-        steps = self.torqueswitch.close(d, s.max_close_steps)
+        steps = self._close()
         steps += self._settle()
         idx = self.index
         contacts = hand_object_contacts(m, d, idx.hand_geoms, idx.object_geoms, idx.object_body)
@@ -230,19 +240,41 @@ class GraspExecutor:
         d.ctrl[self._spread_act] = spread
         mujoco.mj_forward(m, d)
 
+    def _close(self) -> int:
+        ts, d, limit = self.torqueswitch, self.data, self.settings.max_close_steps
+        if self.recorder is None:
+            return ts.close(d, limit)
+        self.recorder("place", d)
+        steps = 0
+        while steps < limit and not ts.done:  # one controller chunk per call, as close() does
+            steps += ts.close(d, min(ts.settings.chunk_steps, limit - steps))
+            self.recorder("close", d)
+        return steps
+
+    def _step(self, n: int, phase: str) -> None:
+        """`n` steps; with a recorder in chunks of the controller's, recorded after each."""
+        m, d = self.model, self.data
+        if self.recorder is None:
+            mujoco.mj_step(m, d, nstep=n)
+            return
+        chunk = self.settings.closing.chunk_steps
+        for done in range(0, n, chunk):
+            mujoco.mj_step(m, d, nstep=min(chunk, n - done))
+            self.recorder(phase, d)
+
     def _settle(self) -> int:
-        m, d, s = self.model, self.data, self.settings
+        d, s = self.data, self.settings
         chunk = self.settings.closing.chunk_steps
         steps = 0
         if s.settle_steps:
-            mujoco.mj_step(m, d, nstep=s.settle_steps)
+            self._step(s.settle_steps, "settle")
             steps = s.settle_steps
         dof = self.index.object_dof
         while steps + chunk <= s.max_settle_steps:
             linear, angular = d.qvel[dof : dof + 3], d.qvel[dof + 3 : dof + 6]
             if max(np.linalg.norm(linear), 0.1 * np.linalg.norm(angular)) < s.rest_speed:
                 break
-            mujoco.mj_step(m, d, nstep=chunk)
+            self._step(chunk, "settle")
             steps += chunk
         return steps
 
@@ -256,12 +288,14 @@ class GraspExecutor:
             t = k / n_chunks
             d.mocap_pos[idx.mocap_id] = start + [0.0, 0.0, s.lift_height * (3 * t**2 - 2 * t**3)]
             mujoco.mj_step(m, d, nstep=s.lift_chunk_steps)
+            if self.recorder is not None:
+                self.recorder("lift", d)
         half = s.hold_steps // 2
         if half:
-            mujoco.mj_step(m, d, nstep=half)
+            self._step(half, "lift")
         rel_mid = self._object_in_palm()
         if s.hold_steps - half:
-            mujoco.mj_step(m, d, nstep=s.hold_steps - half)
+            self._step(s.hold_steps - half, "lift")
         rel_end = self._object_in_palm()
         displacement = float(np.linalg.norm(rel_end - rel0))
         creep = float(np.linalg.norm(rel_end - rel_mid))

@@ -11,7 +11,8 @@ Every direction starts from the same closed state: the grasp is executed once
 (`GraspExecutor.execute`, contacts read at rest on the table), the state is copied, and each
 direction restores the copy, so the result for a direction does not depend on the others. The
 model's gravity and the table's collision flags are restored afterwards, so the executor runs
-grasps exactly as before.
+grasps exactly as before. An executor's `recorder` sees each direction ``hold K`` (K its
+index) from its start and after every check.
 """
 
 from __future__ import annotations
@@ -109,14 +110,18 @@ def _parts_touching(executor: GraspExecutor) -> int:
     return len({c.finger for c in contacts})
 
 
-def _hold_one(executor: GraspExecutor, s: HoldSettings) -> tuple[bool, float, int]:
-    m, d = executor.model, executor.data
+def _hold_one(executor: GraspExecutor, s: HoldSettings, phase: str) -> tuple[bool, float, int]:
+    m, d, record = executor.model, executor.data, executor.recorder
     start = _object_in_palm(executor)
     worst, steps = 0.0, 0
+    if record is not None:
+        record(phase, d)
     while steps < s.steps:
         n = min(s.chunk_steps, s.steps - steps)
         mujoco.mj_step(m, d, nstep=n)
         steps += n
+        if record is not None:
+            record(phase, d)
         worst = max(worst, float(np.linalg.norm(_object_in_palm(executor) - start)))
         if worst >= s.tolerance:
             return False, worst, steps
@@ -149,6 +154,6 @@ def hold_test(
     for i, direction in enumerate(dirs):
         mujoco.mj_copyData(executor.data, executor.model, closed)
         with _pulled(executor, s.acceleration * direction):
-            held[i], displacement[i], n = _hold_one(executor, s)
+            held[i], displacement[i], n = _hold_one(executor, s, f"hold {i}")
         steps += n
     return HoldResult(outcome, held, displacement, steps)

@@ -141,17 +141,16 @@ def cone_strips(
     *,
     edges: int = 8,
     length: float = 0.025,
-) -> list[np.ndarray]:
+) -> np.ndarray:
     """Line strips of the linearised friction cones (the GWS's own edges, `gws.cone_edges`),
     mirrored outside the object: per contact one strip from the apex out along each edge and
-    back, then the rim through the edge ends. Each strip (3 * edges + 1, 3)."""
+    back, then the rim through the edge ends. (k, 3 * edges + 1, 3), one strip per contact
+    (all contacts of many grasps in one call: the strips are computed together)."""
     p = np.asarray(points, dtype=float).reshape(-1, 3)
     if len(p) == 0:
-        return []
+        return np.zeros((0, 3 * edges + 1, 3))
     e = cone_edges(normals, mu, edges)  # (k, m, 3), unit normal component
-    ends = p[:, None, :] - length * e / np.linalg.norm(e, axis=2, keepdims=True)  # (k, m, 3)
-    strips = []
-    for apex, rim in zip(p, ends, strict=True):
-        spokes = np.stack([np.broadcast_to(apex, rim.shape), rim], axis=1).reshape(-1, 3)
-        strips.append(np.vstack([spokes, rim, rim[:1]]))
-    return strips
+    rim = p[:, None, :] - length * e / np.linalg.norm(e, axis=2, keepdims=True)  # (k, m, 3)
+    apex = np.broadcast_to(p[:, None, :], rim.shape)
+    spokes = np.stack([apex, rim], axis=2).reshape(len(p), 2 * edges, 3)
+    return np.concatenate([spokes, rim, rim[:, :1]], axis=1)

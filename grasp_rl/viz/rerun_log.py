@@ -2,18 +2,19 @@
 reading a recording back.
 
 `SceneRecording` wraps a `rerun.RecordingStream`: the static scene (table, object, hand
-meshes), the hand at poses with its fingers, a grasp's contacts with normals and friction
-cones, scalar series, events and markdown (bulk data in columns, `send_columns`). Entity
-paths and timelines come from `grasp_rl.viz.paths`; colours from this module, so that tests
-can look for them on screen.
-`read_recording` reads an .rrd file back with Rerun's own reader (`rerun.chunk.RrdReader`).
+meshes with a shade per part), the hand at poses with its fingers, a grasp's contacts with
+normals and friction cones, cameras, markers, scalar series, events and markdown (bulk data in
+columns, `send_columns`). Entity paths and timelines come from `grasp_rl.viz.paths`; colours
+from `grasp_rl.viz.style`, so that tests can look for them on screen.
+`read_recording` and `read_rows` read an .rrd file back with Rerun's own reader
+(`rerun.chunk.RrdReader`).
 
 Nothing else in the project imports `rerun`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,25 +26,20 @@ import rerun.blueprint as rrb
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from grasp_rl.viz import paths
-from grasp_rl.viz.geometry import HandGeometry, cone_strips, normal_arrows, table_mesh
+from grasp_rl.viz import paths, style
+from grasp_rl.viz.framing import CameraPose, rotations
+from grasp_rl.viz.geometry import HandGeometry, table_mesh
 
-OBJECT_COLOR = (235, 110, 20)
-"""Orange: the object (a hue nothing else in the scene or the viewer's chrome has)."""
-HAND_COLOR = (20, 190, 170)
-"""Teal: the hand."""
-TABLE_COLOR = (150, 150, 150)
-CONTACT_COLOR = (40, 220, 60)
-CONE_COLOR = (220, 60, 220)
-EVENT_COLORS = {"new_grasp": (40, 220, 60), "cutoff": (160, 160, 160)}
+ASPECT = 1.6
+"""Width over height of the framing cameras' pinhole (the grasp view is about that wide)."""
 
 
-def _mesh3d(mesh: trimesh.Trimesh, color: tuple[int, int, int]) -> rr.Mesh3D:
+def _mesh3d(mesh: trimesh.Trimesh, color: Sequence[int]) -> rr.Mesh3D:
     return rr.Mesh3D(
         vertex_positions=np.asarray(mesh.vertices, dtype=np.float32),
         triangle_indices=np.asarray(mesh.faces, dtype=np.uint32),
         vertex_normals=np.asarray(mesh.vertex_normals, dtype=np.float32),
-        albedo_factor=color,
+        albedo_factor=tuple(color),
     )
 
 
@@ -58,8 +54,14 @@ def _transforms(poses: npt.ArrayLike) -> dict[str, np.ndarray]:
     }
 
 
-def _times(indexes: Mapping[str, np.ndarray]) -> list[rr.TimeColumn]:
-    return [rr.TimeColumn(name, sequence=v) for name, v in indexes.items()]
+def _times(indexes: Mapping[str, npt.ArrayLike]) -> list[rr.TimeColumn]:
+    return [
+        rr.TimeColumn(name, sequence=np.asarray(v, dtype=np.int64)) for name, v in indexes.items()
+    ]
+
+
+def _lengths(groups: Sequence[Sequence[Any]]) -> np.ndarray:
+    return np.array([len(g) for g in groups], dtype=np.int64)
 
 
 class SceneRecording:
@@ -76,7 +78,6 @@ class SceneRecording:
         self, application_id: str, hand: HandGeometry, *, recording_id: str | None = None
     ) -> None:
         self.hand = hand
-        self._geom_paths = [paths.hand_geom(name) for name in hand.names]
         self._stream = rr.RecordingStream(application_id, recording_id=recording_id)
         self._stream.set_log_time_enabled(False)  # only the timelines of `paths`
         self._stream.set_log_tick_enabled(False)
@@ -88,6 +89,10 @@ class SceneRecording:
     def save(self, path: Path, blueprint: rrb.Blueprint) -> None:
         """Stream everything (what was logged so far and all that follows) to `path`."""
         self._stream.save(path, default_blueprint=blueprint)
+
+    def send_blueprint(self, blueprint: rrb.Blueprint) -> None:
+        """Replace the default blueprint (e.g. with axis ranges known only at the end)."""
+        self._stream.send_blueprint(blueprint, make_active=True, make_default=True)
 
     def close(self) -> None:
         """Flush and close the file."""
@@ -101,32 +106,62 @@ class SceneRecording:
             self._stream.set_time(timeline, sequence=int(value))
 
     # -- static scene -------------------------------------------------------------------
-    def log_scene(self, object_mesh: trimesh.Trimesh) -> None:
+    def log_scene(
+        self, object_mesh: trimesh.Trimesh, *, hand_alpha: int = 255, object_alpha: int = 255
+    ) -> None:
         """The table (a square 1.5 object sizes either side of the object), the object (object
-        frame = world, z up) and the hand's meshes."""
+        frame = world, z up) and the hand's meshes, a shade per part; opacities of 255."""
         log = self._stream.log
-        table_half_size = max(0.15, 1.5 * float(np.max(object_mesh.extents)))
         log(paths.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        log(paths.TABLE, _mesh3d(table_mesh(table_half_size), TABLE_COLOR), static=True)
-        log(paths.OBJECT, _mesh3d(object_mesh, OBJECT_COLOR), static=True)
-        for path, mesh in zip(self._geom_paths, self.hand.meshes, strict=True):
-            log(path, _mesh3d(mesh, HAND_COLOR), static=True)
+        log(paths.TABLE, _mesh3d(_table(object_mesh), style.TABLE_COLOR), static=True)
+        log(paths.OBJECT, _mesh3d(object_mesh, (*style.OBJECT_COLOR, object_alpha)), static=True)
+        self._log_hand_meshes(paths.HAND, hand_alpha)
 
-    # -- the hand -------------------------------------------------------------------------
+    def log_motion_scene(self, object_mesh: trimesh.Trimesh) -> None:
+        """The scene of the grasps in motion: the object's mesh under its moving frame, the
+        opaque hand (the table is logged per grasp: the hold test takes it away)."""
+        log = self._stream.log
+        log(paths.MOTION, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        log(paths.MOTION_OBJECT_MESH, _mesh3d(object_mesh, style.OBJECT_COLOR), static=True)
+        self._log_hand_meshes(paths.MOTION_HAND, 255)
+
+    def _log_hand_meshes(self, root: str, alpha: int) -> None:
+        for name, mesh in zip(self.hand.names, self.hand.meshes, strict=True):
+            color = (*style.HAND_PART_COLORS[style.hand_part(name)], alpha)
+            self._stream.log(paths.hand_geom(name, root), _mesh3d(mesh, color), static=True)
+
+    def log_table(self, object_mesh: trimesh.Trimesh, path: str = paths.MOTION_TABLE) -> None:
+        """The table at the current time (a later `clear` takes it away)."""
+        self._stream.log(path, _mesh3d(_table(object_mesh), style.TABLE_COLOR))
+
+    def clear(self, path: str, *, recursive: bool = False) -> None:
+        """Nothing at `path` from the current time on."""
+        self._stream.log(path, rr.Clear(recursive=recursive))
+
+    # -- poses ---------------------------------------------------------------------------
+    def send_poses(
+        self, path: str, indexes: Mapping[str, npt.ArrayLike], poses: npt.ArrayLike
+    ) -> None:
+        """Transforms of `path` over time: `poses` (n, 4, 4) at the timeline `indexes`."""
+        self._stream.send_columns(
+            path, _times(indexes), rr.Transform3D.columns(**_transforms(poses))
+        )
+
     def send_hand_path(
         self,
         indexes: Mapping[str, npt.ArrayLike],
         poses: np.ndarray,
         geoms: np.ndarray,
         starts: npt.ArrayLike | None = None,
+        *,
+        root: str = paths.HAND,
     ) -> None:
         """Many hand rows in one call per entity: `poses` (n, 4, 4), `geoms` (n, G, 4, 4), at
         the timeline `indexes` (each (n,) sequence numbers). `starts` (n,) bool marks where a
         path starts: within a path a geom's transform is sent only where it changes (the
         fingers move only when the spread does). None: every row is sent in full."""
         index = {name: np.asarray(v, dtype=np.int64) for name, v in indexes.items()}
-        send = self._stream.send_columns
-        send(paths.HAND, _times(index), rr.Transform3D.columns(**_transforms(poses)))
+        self.send_poses(root, index, poses)
         geoms = np.asarray(geoms, dtype=float)  # (n, G, 4, 4)
         n, g = geoms.shape[:2]
         moved = np.ones((n, g), dtype=bool)
@@ -135,58 +170,338 @@ class SceneRecording:
             moved |= np.asarray(starts, dtype=bool)[:, None]
         flat = _transforms(geoms.reshape(n * g, 4, 4))  # one rotation conversion for all
         cols = {k: v.reshape(n, g, -1) for k, v in flat.items()}
-        for i, path in enumerate(self._geom_paths):
+        for i, name in enumerate(self.hand.names):
             rows = moved[:, i]
             times = _times({name: v[rows] for name, v in index.items()})
             columns = {k: v[rows, i] for k, v in cols.items()}
-            send(path, times, rr.Transform3D.columns(**columns))
+            self._stream.send_columns(
+                paths.hand_geom(name, root), times, rr.Transform3D.columns(**columns)
+            )
+
+    def send_cameras(
+        self, indexes: Mapping[str, npt.ArrayLike], cameras: Sequence[CameraPose]
+    ) -> None:
+        """The framing camera (`paths.CAMERA`) at each row of `indexes`: a pinhole looking
+        along +z of its frame (right, down, forward), the grasp view's eye."""
+        poses = np.repeat(np.eye(4)[None], len(cameras), axis=0)
+        poses[:, :3, :3] = rotations(list(cameras))
+        poses[:, :3, 3] = [cam.eye for cam in cameras]
+        fov = cameras[0].fov_y if cameras else 0.7
+        self._stream.log(
+            paths.CAMERA,
+            rr.Pinhole(
+                fov_y=fov,
+                aspect_ratio=ASPECT,
+                camera_xyz=rr.ViewCoordinates.RDF,
+                image_plane_distance=0.005,
+            ),
+            static=True,
+        )
+        self.send_poses(paths.CAMERA, indexes, poses)
 
     # -- contacts ------------------------------------------------------------------------
+    def send_contacts(
+        self,
+        indexes: Mapping[str, npt.ArrayLike],
+        points: Sequence[np.ndarray],
+        arrows: Sequence[tuple[np.ndarray, np.ndarray]],
+        cones: np.ndarray | None,
+        *,
+        radius: float,
+        line_radius: float,
+    ) -> None:
+        """Contacts of many grasps in columns: per row the points (k, 3) and the normal arrows
+        (origins, vectors) ending at them; `cones` the friction cones' strips of all rows'
+        contacts in order, (K, L, 3) (None: no cones). A row without contacts shows none."""
+        times = _times(indexes)
+        flat = np.concatenate([np.asarray(p).reshape(-1, 3) for p in points] or [np.zeros((0, 3))])
+        k = len(flat)
+        send = self._stream.send_columns
+        send(
+            paths.CONTACT_POINTS,
+            times,
+            rr.Points3D.columns(
+                positions=flat, radii=np.full(k, radius), colors=[style.CONTACT_COLOR] * k
+            ).partition(_lengths(points)),
+        )
+        origins = np.concatenate([a[0].reshape(-1, 3) for a in arrows] or [np.zeros((0, 3))])
+        vectors = np.concatenate([a[1].reshape(-1, 3) for a in arrows] or [np.zeros((0, 3))])
+        send(
+            paths.CONTACT_NORMALS,
+            times,
+            rr.Arrows3D.columns(
+                origins=origins,
+                vectors=vectors,
+                radii=np.full(k, line_radius),
+                colors=[style.CONTACT_COLOR] * k,
+            ).partition(_lengths(points)),
+        )
+        if cones is not None:
+            send(
+                paths.FRICTION_CONES,
+                times,
+                rr.LineStrips3D.columns(
+                    strips=np.asarray(cones, dtype=np.float32),
+                    radii=np.full(len(cones), 0.6 * line_radius),
+                    colors=np.tile(style.CONE_COLOR, (len(cones), 1)).astype(np.uint8),
+                ).partition(_lengths(points)),
+            )
+
     def log_contacts(
-        self, points: npt.ArrayLike, normals: npt.ArrayLike, mu: float | None, *, edges: int = 8
+        self,
+        points: npt.ArrayLike,
+        normals: npt.ArrayLike,
+        mu: float | None,
+        *,
+        edges: int = 8,
+        radius: float = 0.003,
+        cone_length: float = 0.025,
     ) -> None:
         """Contact points (k, 3), inward normals (k, 3) as arrows ending at the points, and the
-        friction cones of coefficient `mu` (none when `mu` is None or NaN); no contacts
-        clears the previous ones."""
+        friction cones of coefficient `mu` (none when `mu` is None or NaN) at the current
+        time; no contacts clears the previous ones."""
+        from grasp_rl.viz.geometry import cone_strips, normal_arrows
+
         p = np.asarray(points, dtype=float).reshape(-1, 3)
         n = np.asarray(normals, dtype=float).reshape(-1, 3)
         log = self._stream.log
         if len(p) == 0:
             log(paths.CONTACTS, rr.Clear(recursive=True))
             return
-        log(paths.CONTACT_POINTS, rr.Points3D(p, radii=0.003, colors=CONTACT_COLOR))
-        origins, vectors = normal_arrows(p, n)
+        log(paths.CONTACT_POINTS, rr.Points3D(p, radii=radius, colors=style.CONTACT_COLOR))
+        origins, vectors = normal_arrows(p, n, length=cone_length)
         log(
             paths.CONTACT_NORMALS,
-            rr.Arrows3D(origins=origins, vectors=vectors, colors=CONTACT_COLOR),
+            rr.Arrows3D(
+                origins=origins, vectors=vectors, radii=0.2 * radius, colors=style.CONTACT_COLOR
+            ),
         )
         if mu is not None and np.isfinite(mu):
-            strips = cone_strips(p, n, float(mu), edges=edges)
-            log(paths.FRICTION_CONES, rr.LineStrips3D(strips, radii=0.0006, colors=CONE_COLOR))
+            strips = cone_strips(p, n, float(mu), edges=edges, length=cone_length)
+            log(
+                paths.FRICTION_CONES,
+                rr.LineStrips3D(
+                    strips.astype(np.float32), radii=0.12 * radius, colors=style.CONE_COLOR
+                ),
+            )
         else:
             log(paths.FRICTION_CONES, rr.Clear(recursive=False))
 
-    def log_label(self, text: str) -> None:
-        """A text label at the palm origin, at the current time."""
+    def log_label(
+        self,
+        text: str,
+        position: npt.ArrayLike = (0.0, 0.0, 0.0),
+        color: Sequence[int] = (255, 255, 255),
+        path: str = paths.LABEL,
+    ) -> None:
+        """A text label at `position`, in `color`, at the current time."""
         self._stream.log(
-            paths.HAND_LABEL,
-            rr.Points3D([[0.0, 0.0, 0.0]], radii=0.002, labels=[text], show_labels=True),
+            path,
+            rr.Points3D(
+                [np.asarray(position, dtype=float)],
+                radii=0.001,
+                colors=[tuple(color)],
+                labels=[text],
+                show_labels=True,
+            ),
+        )
+
+    def send_labels(
+        self,
+        indexes: Mapping[str, npt.ArrayLike],
+        positions: npt.ArrayLike,
+        texts: Sequence[str],
+        colors: npt.ArrayLike,
+    ) -> None:
+        """One label (`paths.LABEL`) per row of `indexes`."""
+        n = len(texts)
+        self._stream.send_columns(
+            paths.LABEL,
+            _times(indexes),
+            rr.Points3D.columns(
+                positions=np.asarray(positions, dtype=float).reshape(n, 3),
+                radii=np.full(n, 0.001),
+                colors=np.asarray(colors, dtype=np.uint8).reshape(n, 3),
+                labels=list(texts),
+                show_labels=[True] * n,
+            ),
         )
 
     def clear_trial(self) -> None:
         """Clear the contacts and the label of the trial shown before, at the current time."""
         self._stream.log(paths.CONTACTS, rr.Clear(recursive=True))
-        self._stream.log(paths.HAND_LABEL, rr.Clear(recursive=False))
+        self._stream.log(paths.LABEL, rr.Clear(recursive=False))
+
+    # -- markers, arrows, points -----------------------------------------------------------
+    def log_strips(
+        self,
+        path: str,
+        strips: np.ndarray | Sequence[np.ndarray],
+        colors: npt.ArrayLike,
+        radius: float,
+        *,
+        static: bool = False,
+    ) -> None:
+        """Line strips ((n, m, 3), or n of (m_i, 3)) with one colour each ((n, 3)), at the
+        current time or static."""
+        self._stream.log(
+            path,
+            rr.LineStrips3D(
+                np.asarray(strips, dtype=np.float32)
+                if isinstance(strips, np.ndarray)
+                else list(strips),
+                radii=radius,
+                colors=np.asarray(colors, dtype=np.uint8).reshape(-1, 3),
+            ),
+            static=static,
+        )
+
+    def send_strips(
+        self,
+        path: str,
+        indexes: Mapping[str, npt.ArrayLike],
+        rows: Sequence[Sequence[np.ndarray]],
+        colors: Sequence[npt.ArrayLike],
+        radius: float,
+    ) -> None:
+        """Line strips over time: per row of `indexes` its strips and their colours."""
+        strips: Any = [s for row in rows for s in row]
+        if strips and all(np.shape(s) == np.shape(strips[0]) for s in strips):
+            strips = np.asarray(strips, dtype=np.float32)  # one shape: Rerun's fast path
+        flat_colors = np.concatenate(
+            [np.asarray(c, dtype=np.uint8).reshape(-1, 3) for c in colors] or [np.zeros((0, 3))]
+        ).astype(np.uint8)
+        self._stream.send_columns(
+            path,
+            _times(indexes),
+            rr.LineStrips3D.columns(
+                strips=strips, radii=np.full(len(strips), radius), colors=flat_colors
+            ).partition(_lengths(rows)),
+        )
+
+    def send_arrows(
+        self,
+        path: str,
+        indexes: Mapping[str, npt.ArrayLike],
+        origins: Sequence[np.ndarray],
+        vectors: Sequence[np.ndarray],
+        colors: Sequence[np.ndarray],
+        radius: float,
+    ) -> None:
+        """Arrows over time: per row its origins (k, 3), vectors (k, 3) and colours (k, 3)."""
+        flat = [
+            np.concatenate([np.reshape(a, (-1, 3)) for a in x] or [np.zeros((0, 3))])
+            for x in (origins, vectors, colors)
+        ]
+        self._stream.send_columns(
+            path,
+            _times(indexes),
+            rr.Arrows3D.columns(
+                origins=flat[0],
+                vectors=flat[1],
+                radii=np.full(len(flat[0]), radius),
+                colors=flat[2].astype(np.uint8),
+            ).partition(_lengths(origins)),
+        )
+
+    def send_points(
+        self,
+        path: str,
+        indexes: Mapping[str, npt.ArrayLike],
+        positions: npt.ArrayLike,
+        colors: npt.ArrayLike,
+        radius: float,
+        labels: Sequence[str] | None = None,
+    ) -> None:
+        """Points over time, one per row of `indexes`: positions (n, 3), colours (n, 3)."""
+        p = np.asarray(positions, dtype=float).reshape(-1, 3)
+        extra: dict[str, Any] = {}
+        if labels is not None:
+            extra = {"labels": list(labels), "show_labels": [True] * len(p)}
+        self._stream.send_columns(
+            path,
+            _times(indexes),
+            rr.Points3D.columns(
+                positions=p,
+                radii=np.full(len(p), radius),
+                colors=np.asarray(colors, dtype=np.uint8).reshape(-1, 3),
+                **extra,
+            ),
+        )
+
+    def log_points(
+        self,
+        path: str,
+        positions: npt.ArrayLike,
+        color: Sequence[int],
+        radius: float,
+        labels: Sequence[str] | None = None,
+    ) -> None:
+        """Points of one colour at the current time (none clears what was there)."""
+        p = np.asarray(positions, dtype=float).reshape(-1, 3)
+        self._stream.log(
+            path,
+            rr.Points3D(
+                p,
+                radii=radius,
+                colors=tuple(color),
+                labels=list(labels) if labels else None,
+                show_labels=bool(labels),
+            ),
+        )
+
+    def log_arrows(
+        self,
+        path: str,
+        origins: npt.ArrayLike,
+        vectors: npt.ArrayLike,
+        colors: npt.ArrayLike,
+        radius: float,
+        labels: Sequence[str] | None = None,
+    ) -> None:
+        """Arrows at the current time, one colour each."""
+        self._stream.log(
+            path,
+            rr.Arrows3D(
+                origins=np.asarray(origins, dtype=float).reshape(-1, 3),
+                vectors=np.asarray(vectors, dtype=float).reshape(-1, 3),
+                radii=radius,
+                colors=np.asarray(colors, dtype=np.uint8).reshape(-1, 3),
+                labels=list(labels) if labels else None,
+                show_labels=bool(labels),
+            ),
+        )
 
     # -- series and text -------------------------------------------------------------------
     def send_series(
         self, path: str, indexes: Mapping[str, npt.ArrayLike], values: npt.ArrayLike
     ) -> None:
         """A series of scalars (n,) at the timeline `indexes` (each (n,)), in one call."""
-        times = _times({name: np.asarray(v, dtype=np.int64) for name, v in indexes.items()})
         self._stream.send_columns(
-            path, times, rr.Scalars.columns(scalars=np.asarray(values, dtype=float))
+            path, _times(indexes), rr.Scalars.columns(scalars=np.asarray(values, dtype=float))
         )
+
+    def style_series(
+        self,
+        path: str,
+        color: Sequence[int],
+        name: str,
+        *,
+        points: bool = False,
+        width: float = 1.5,
+        step: bool = False,
+    ) -> None:
+        """How a series is drawn (static): a line of `width` (stepped for counts) or points."""
+        if points:
+            look: Any = rr.SeriesPoints(colors=[tuple(color)], names=[name], marker_sizes=[2.0])
+        else:
+            look = rr.SeriesLines(
+                colors=[tuple(color)],
+                names=[name],
+                widths=[width],
+                interpolation_mode="StepAfter" if step else None,
+            )
+        self._stream.log(path, look, static=True)
 
     def send_events(
         self,
@@ -195,72 +510,184 @@ class SceneRecording:
         *,
         kind: str = "info",
         level: str = "INFO",
+        colors: npt.ArrayLike | None = None,
     ) -> None:
-        """Many lines of the event log (n,) at the timeline `indexes` (each (n,)), in one call."""
-        times = _times({name: np.asarray(v, dtype=np.int64) for name, v in indexes.items()})
-        color = EVENT_COLORS.get(kind, (255, 255, 255))
-        columns = rr.TextLog.columns(
-            text=texts, level=[level] * len(texts), color=[color] * len(texts)
-        )
-        self._stream.send_columns(paths.EVENTS, times, columns)
+        """Many lines of the event log (n,) at the timeline `indexes` (each (n,)), in one call;
+        one colour for the `kind`, or one per line."""
+        n = len(texts)
+        if colors is None:
+            rgb = np.tile(style.EVENT_COLORS.get(kind, (255, 255, 255)), (n, 1))
+        else:
+            rgb = np.asarray(colors, dtype=np.uint8).reshape(n, 3)
+        columns = rr.TextLog.columns(text=texts, level=[level] * n, color=rgb.astype(np.uint8))
+        self._stream.send_columns(paths.EVENTS, _times(indexes), columns)
 
     def log_markdown(self, path: str, text: str) -> None:
         self._stream.log(path, rr.TextDocument(text, media_type="text/markdown"))
 
+    def send_markdown(
+        self, path: str, indexes: Mapping[str, npt.ArrayLike], texts: Sequence[str]
+    ) -> None:
+        """Markdown documents over time, one per row of `indexes`."""
+        self._stream.send_columns(
+            path,
+            _times(indexes),
+            rr.TextDocument.columns(text=list(texts), media_type=["text/markdown"] * len(texts)),
+        )
+
+
+def _table(object_mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    return table_mesh(max(0.15, 1.5 * float(np.max(object_mesh.extents))))
+
 
 # -- blueprints --------------------------------------------------------------------------
-def _scene_view(extent: float) -> rrb.Spatial3DView:
-    """The 3D view, looking at the object from the front right, a little above it."""
-    d = 0.12 + 1.5 * extent
-    return rrb.Spatial3DView(
-        origin=paths.WORLD,
-        name="Hand and object",
-        eye_controls=rrb.EyeControls3D(
-            position=(0.9 * d, -0.9 * d, 0.25 * d + 0.5 * extent),
-            look_target=(0.0, 0.0, 0.5 * extent),
-            eye_up=(0, 0, 1),
-        ),
+def _eye(camera: CameraPose) -> rrb.EyeControls3D:
+    return rrb.EyeControls3D(
+        position=tuple(camera.eye), look_target=tuple(camera.target), eye_up=tuple(camera.up)
     )
 
 
-def training_blueprint(extent: float) -> rrb.Blueprint:
-    """3D view, the four training series, and the event log. `extent` (m): object size."""
-    series = [
-        rrb.TimeSeriesView(origin=path, name=name)
+def scene_view(
+    name: str,
+    camera: CameraPose | None = None,
+    *,
+    origin: str = paths.WORLD,
+    contents: Sequence[str] = ("$origin/**",),
+    tracking: str | None = None,
+    time_ranges: Any = None,
+) -> rrb.Spatial3DView:
+    """A 3D view on the dark background, from `camera`, or the eye of entity `tracking`."""
+    eye = rrb.EyeControls3D(tracking_entity=tracking) if tracking else None
+    return rrb.Spatial3DView(
+        origin=origin,
+        contents=list(contents),
+        name=name,
+        background=style.BACKGROUND,
+        eye_controls=eye if eye is not None else (_eye(camera) if camera else None),
+        time_ranges=time_ranges,
+    )
+
+
+def accumulated(timeline: str) -> rrb.VisibleTimeRange:
+    """Everything from the start of `timeline` up to the cursor."""
+    return rrb.VisibleTimeRange(
+        timeline,
+        start=rrb.TimeRangeBoundary.infinite(),
+        end=rrb.TimeRangeBoundary.cursor_relative(seq=0),
+    )
+
+
+def count_axis(top: float | None) -> rrb.ScalarAxis | None:
+    """A y axis from 0 to a little above `top` (counts; None: automatic)."""
+    if top is None or not np.isfinite(top):
+        return None
+    return rrb.ScalarAxis(range=(0.0, max(1.0, 1.05 * float(top))), zoom_lock=False)
+
+
+def series_view(origin: str, name: str, *, top: float | None = None) -> rrb.TimeSeriesView:
+    return rrb.TimeSeriesView(
+        origin=origin, name=name, axis_y=count_axis(top), plot_legend=rrb.Corner2D.RightTop
+    )
+
+
+def text_view(origin: str, name: str) -> rrb.TextDocumentView:
+    return rrb.TextDocumentView(origin=origin, name=name)
+
+
+def events_view(name: str, levels: Sequence[str] = ("INFO", "WARN", "ERROR")) -> rrb.TextLogView:
+    """The event log, showing only the lines of `levels` (the others are a click away)."""
+    return rrb.TextLogView(
+        origin=paths.EVENTS, name=name, rows=rrb.TextLogRows(filter_by_log_level=list(levels))
+    )
+
+
+def blueprint(layout: rrb.Container, timeline: str, *, follow: bool = False) -> rrb.Blueprint:
+    """`layout` with the (compact) time panel on `timeline`, paused at its start, or with
+    `follow` at the newest data (the end of a finished recording)."""
+    panel = rrb.TimePanel(
+        timeline=timeline, play_state="following" if follow else "paused", state="collapsed"
+    )
+    return rrb.Blueprint(layout, panel, collapse_panels=True)
+
+
+def replay_blueprint(
+    overview: CameraPose, motion: CameraPose | None = None, *, show_motion: bool = False
+) -> rrb.Blueprint:
+    """The review of a grasp set: the framed grasp (and the grasp in motion, when recorded)
+    beside its card, the whole set at a glance (by verification, by ε, GraspIt!'s distinct
+    grasps) and ε by rank. `show_motion`: open on the motion's tab and timeline."""
+    grasp = scene_view(
+        "Grasp",
+        contents=("+ $origin/**", "- $origin/overview/**"),
+        tracking=paths.CAMERA,
+    )
+    left: rrb.Container | rrb.View = grasp
+    if motion is not None:
+        moving = rrb.Vertical(
+            scene_view("Grasp in motion", motion, origin=paths.MOTION),
+            text_view(paths.MOTION_CARD, "Phase"),
+            row_shares=[6, 1],
+            name="Grasp in motion (timeline: motion)",
+        )
+        left = rrb.Tabs(grasp, moving, active_tab=1 if show_motion else 0)
+    overviews = [
+        scene_view(
+            name,
+            overview,
+            contents=(
+                "+ $origin/table",
+                "+ $origin/object",
+                f"+ {path}",
+                f"+ {paths.OVERVIEW_CURRENT}",
+            ),
+        )
         for path, name in (
-            (paths.EPISODE_RETURN, "Episode return"),
-            (paths.DISTINCT_GRASPS, "Distinct grasps"),
-            (paths.Q_TABLE_ENTRIES, "Q-table entries"),
-            (paths.EXPLORATION, "Exploration rate"),
+            (paths.OVERVIEW_VERIFICATION, "All grasps: held / some / dropped"),
+            (paths.OVERVIEW_EPSILON, "All grasps: ε"),
+            (paths.OVERVIEW_DISTINCT, "Distinct (GraspIt!)"),
         )
     ]
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            _scene_view(extent),
-            rrb.Vertical(rrb.Grid(*series), rrb.TextLogView(origin=paths.EVENTS, name="Events")),
-            column_shares=[3, 2],
-        ),
-        rrb.TimePanel(timeline=paths.EPISODE, play_state="paused"),
-        collapse_panels=True,
+    right = rrb.Vertical(
+        text_view(paths.GRASP_CARD, "Grasp card"),
+        rrb.Tabs(*overviews, active_tab=0),
+        rrb.Tabs(series_view(paths.GRASP_EPSILON, "ε by rank"), events_view("Grasps")),
+        row_shares=[3, 4, 2],
     )
+    layout = rrb.Horizontal(left, right, column_shares=[3, 2])
+    return blueprint(layout, paths.MOTION_TIME if motion and show_motion else paths.GRASP)
 
 
-def replay_blueprint(extent: float) -> rrb.Blueprint:
-    """3D view beside the grasp's card, its ε over the ranks and the event log."""
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            _scene_view(extent),
-            rrb.Vertical(
-                rrb.TextDocumentView(origin=paths.GRASP_CARD, name="Grasp"),
-                rrb.TimeSeriesView(origin=paths.GRASP_EPSILON, name="ε by rank"),
-                rrb.TextLogView(origin=paths.EVENTS, name="Grasps"),
-                row_shares=[2, 2, 1],
-            ),
-            column_shares=[3, 1],
-        ),
-        rrb.TimePanel(timeline=paths.GRASP, play_state="paused"),
-        collapse_panels=True,
+def training_blueprint(
+    camera: CameraPose, tops: Mapping[str, float] | None = None
+) -> rrb.Blueprint:
+    """The search as a path: the hand and the episode's palm path, the trials so far, the
+    curves (counts on axes from 0 to `tops[path]`, when known) and the event log."""
+    tops = tops or {}
+    search = scene_view(
+        "Search: hand and palm path", camera, contents=("+ $origin/**", f"- {paths.SEARCH_TRIED}")
     )
+    tried = scene_view(
+        "Grasp trials so far (by outcome)",
+        camera,
+        contents=("+ $origin/table", "+ $origin/object", f"+ {paths.SEARCH_TRIED}"),
+        time_ranges=[accumulated(t) for t in paths.TIMELINES],
+    )
+    curves = rrb.Grid(
+        series_view(paths.EPISODE_RETURN, "Episode return"),
+        series_view(paths.DISTINCT_GRASPS, "Distinct grasps", top=tops.get(paths.DISTINCT_GRASPS)),
+        series_view(paths.Q_TABLE_ENTRIES, "Q-table entries", top=tops.get(paths.Q_TABLE_ENTRIES)),
+        series_view(paths.EXPLORATION, "Exploration rate"),
+        series_view(paths.VALUE_CUTOFFS, "Value cutoffs", top=tops.get(paths.VALUE_CUTOFFS)),
+        series_view(paths.STAGE, "Stage", top=tops.get(paths.STAGE)),
+    )
+    layout = rrb.Horizontal(
+        rrb.Vertical(search, tried, row_shares=[3, 2]),
+        rrb.Vertical(
+            curves, events_view("Events", ("INFO", "WARN", "ERROR", "DEBUG")), row_shares=[3, 1]
+        ),
+        column_shares=[3, 2],
+    )
+    return blueprint(layout, paths.EPISODE, follow=True)
 
 
 # -- reading back ------------------------------------------------------------------------
@@ -320,15 +747,16 @@ def read_recording(path: Path) -> RecordingContents:
     )
 
 
-def read_rows(path: Path, entity: str) -> list[dict[str, Any]]:
-    """Every temporal row logged at `entity` in an .rrd file, in the order it was logged: its
-    timeline indexes and its components (each a list, one item per instance)."""
+def read_rows(path: Path, entity: str, *, static: bool = False) -> list[dict[str, Any]]:
+    """Every row logged at `entity` in an .rrd file (temporal, or with `static` the static
+    ones), in the order it was logged: its timeline indexes and its components (each a list,
+    one item per instance)."""
     from rerun.chunk import RrdReader
 
     entity = "/" + entity.lstrip("/")
     rows = []
     for chunk in RrdReader(str(path)).store().stream():
-        if str(chunk.entity_path) == entity and not chunk.is_static:
+        if str(chunk.entity_path) == entity and chunk.is_static == static:
             rows.extend(chunk.to_record_batch().to_pylist())
     rows.sort(key=lambda row: row[_ROW_ID])  # row ids grow in logging order
     for row in rows:

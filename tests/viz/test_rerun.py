@@ -19,13 +19,19 @@ from grasp_rl.core.errors import GraspRLError
 from grasp_rl.graspset import GraspSet, GraspSetError, export_grasp_set, load_h5
 from grasp_rl.gws import tangent_basis
 from grasp_rl.objects import load_object
+from grasp_rl.search.grid import GridConfig
 from grasp_rl.training.agent_run import AgentRun
 from grasp_rl.training.config import ObjectConfig, TrainConfig
-from grasp_rl.viz import paths
+from grasp_rl.viz import paths, style
 from grasp_rl.viz.geometry import HandGeometry, cone_strips, geom_mesh, normal_arrows
 from grasp_rl.viz.replay import ReplayError, default_output, load_grasp_set, write_replay
 from grasp_rl.viz.rerun_log import read_recording, read_rows
-from grasp_rl.viz.training_log import TrainingLogConfig, TrainingLogger
+from grasp_rl.viz.training_log import (
+    RETURN_WINDOW,
+    TrainingLogConfig,
+    TrainingLogger,
+    outcome_class,
+)
 from grasp_rl.viz.viewer import rerun_executable
 
 EPISODES = 60
@@ -40,6 +46,11 @@ def verify(path: Path) -> None:
         timeout=60,
     )
     assert result.returncode == 0, result.stderr
+
+
+def rgb(packed: int) -> tuple[int, int, int]:
+    """Rerun's packed 0xRRGGBBAA colour as (r, g, b)."""
+    return (packed >> 24) & 255, (packed >> 16) & 255, (packed >> 8) & 255
 
 
 def pose_of(row: dict) -> np.ndarray:
@@ -57,6 +68,7 @@ def logged(tmp_path_factory):
     config = dataclasses.replace(
         TrainConfig(),
         method="td-lambda",
+        grid=GridConfig(),
         object=ObjectConfig(name="cylinder"),
         episodes=EPISODES,
         seed=1,
@@ -81,8 +93,12 @@ def test_the_training_recording_verifies_and_has_the_layout(logged):
     path = run.run_dir / "train.rrd"
     verify(path)
     contents = read_recording(path)
-    assert contents.blueprints == 1  # the default blueprint travels with the file
+    # the default blueprint travels with the file: the first as the run starts, the last (which
+    # the viewer uses) with the counts' axes from 0 to their final values
+    assert contents.blueprints == 2
     entities = contents.entities
+    for entity in (paths.SEARCH_PATH, paths.SEARCH_END, paths.SEARCH_TRIED, paths.VALUE_CUTOFFS):
+        assert "/" + entity in entities
     for static in (paths.TABLE, paths.OBJECT, *map(paths.hand_geom, logger.hand.names)):
         assert entities["/" + static].static
         assert "Mesh3D:vertex_positions" in entities["/" + static].components
@@ -93,11 +109,18 @@ def test_the_training_recording_verifies_and_has_the_layout(logged):
 def test_every_episode_is_in_the_series_with_its_values(logged):
     run, records, _ = logged
     path = run.run_dir / "train.rrd"
-    returns = read_rows(path, paths.EPISODE_RETURN)
+    returns = read_rows(path, paths.EPISODE_RETURN_RAW)
     assert [r["episode"] for r in returns] == list(range(1, EPISODES + 1))
-    np.testing.assert_allclose(
-        [r["Scalars:scalars"][0] for r in returns], [rec.episode_return for rec in records]
-    )
+    raw = [rec.episode_return for rec in records]
+    np.testing.assert_allclose([r["Scalars:scalars"][0] for r in returns], raw)
+    # the curves share the hand's timeline: each row also at the episode's last step
+    last_steps = np.cumsum([len(r.path) + (r.evaluation is not None) for r in records]) - 1
+    assert [r["step"] for r in returns] == last_steps.tolist()
+    mean = [r["Scalars:scalars"][0] for r in read_rows(path, paths.EPISODE_RETURN_MEAN)]
+    expected = [np.mean(raw[max(0, i + 1 - RETURN_WINDOW) : i + 1]) for i in range(EPISODES)]
+    np.testing.assert_allclose(mean, expected)
+    cutoffs = [r["Scalars:scalars"][0] for r in read_rows(path, paths.VALUE_CUTOFFS)]
+    assert cutoffs == np.cumsum([r.cutoff is not None for r in records]).tolist()
     eps = read_rows(path, paths.EXPLORATION)
     np.testing.assert_allclose(
         [r["Scalars:scalars"][0] for r in eps], [r.exploration for r in records]
@@ -151,9 +174,44 @@ def test_contacts_and_events_match_the_trials(logged):
     assert [len(r["LineStrips3D:strips"]) for r in cones] == [
         len(r["Points3D:positions"]) for r in points
     ]
-    events = [r["TextLog:text"][0] for r in read_rows(path, paths.EVENTS)]
-    assert sum("new grasp" in e for e in events) == len(run.grasp_set)
-    assert sum("value cutoff" in e for e in events) == sum(r.cutoff is not None for r in records)
+    rows = read_rows(path, paths.EVENTS)
+    events = [r["TextLog:text"][0] for r in rows]
+    news = [r for r in rows if "new grasp" in r["TextLog:text"][0]]
+    assert len(news) == len(run.grasp_set)
+    assert all(r["TextLog:level"][0] == "INFO" for r in news)
+    # the value cutoffs: summarised, one DEBUG line per flush of the buffered rows at most
+    summaries = [r for r in rows if "value cutoffs" in r["TextLog:text"][0]]
+    assert all(r["TextLog:level"][0] == "DEBUG" for r in summaries)
+    assert len(summaries) <= -(-EPISODES // TrainingLogConfig().flush_every)
+    counted = sum(int(r["TextLog:text"][0].split(": ")[1].split()[0]) for r in summaries)
+    assert counted == sum(r.cutoff is not None for r in records) > 0
+    assert len(events) == len(news) + len(summaries)
+
+
+def test_the_training_path_of_an_episode_equals_its_cells(logged):
+    run, records, _ = logged
+    path = run.run_dir / "train.rrd"
+    strips = read_rows(path, paths.SEARCH_PATH)
+    assert [r["episode"] for r in strips] == [r.episode for r in records]
+    for row, rec in zip(strips, records, strict=True):
+        (strip,) = row["LineStrips3D:strips"]
+        np.testing.assert_allclose(
+            strip, [rec.grid.pose(cell)[:3, 3] for cell in rec.path], atol=1e-6
+        )
+        assert rgb(row["LineStrips3D:colors"][0]) == style.OUTCOME_COLORS[outcome_class(rec)]
+    kinds = {outcome_class(r) for r in records}
+    assert {"new", "missed"} <= kinds  # a short run already shows more than one outcome
+    tried = read_rows(path, paths.SEARCH_TRIED)
+    trials = [r for r in records if r.evaluation is not None]
+    assert [r["episode"] for r in tried] == [r.episode for r in trials]
+    for row, rec in zip(tried, trials, strict=True):
+        np.testing.assert_allclose(
+            row["Points3D:positions"][0], rec.grid.pose(rec.evaluation.cell)[:3, 3], atol=1e-6
+        )
+    ends = read_rows(path, paths.SEARCH_END)  # the grasp marker where a trial ended it
+    assert [len(r["LineStrips3D:strips"] or []) for r in ends] == [
+        2 * (r.evaluation is not None) for r in records
+    ]
 
 
 def test_the_replay_shows_every_grasp_best_first(logged, tmp_path):
@@ -166,9 +224,10 @@ def test_the_replay_shows_every_grasp_best_first(logged, tmp_path):
     assert summary.grasps == len(ranked) and summary.best_epsilon == ranked[0].epsilon
     hand = read_rows(out, paths.HAND)
     assert [r["grasp"] for r in hand] == list(range(1, len(ranked) + 1))
+    assert read_recording(out).entities["/" + paths.HAND].indexes.keys() == {paths.GRASP}
     for row, grasp in zip(hand, ranked, strict=True):
         np.testing.assert_allclose(pose_of(row), grasp.transform, atol=1e-6)
-    eps = [r["Scalars:scalars"][0] for r in read_rows(out, paths.GRASP_EPSILON)]
+    eps = [r["Scalars:scalars"][0] for r in read_rows(out, paths.grasp_epsilon("unverified"))]
     assert eps == sorted(eps, reverse=True) and eps == [g.epsilon for g in ranked]
     # the fingers are closed as stored: the distal geom of F1 sits where kinematics puts it
     f1 = logger.hand.names.index("f1_distal")
@@ -177,7 +236,7 @@ def test_the_replay_shows_every_grasp_best_first(logged, tmp_path):
         expected = logger.hand.closed(grasp.spread, grasp.joint_positions)[f1]
         np.testing.assert_allclose(pose_of(row), expected, atol=1e-6)
     cards = [r["TextDocument:text"][0] for r in read_rows(out, paths.GRASP_CARD)]
-    assert f"{ranked[0].epsilon:.4f}" in cards[0] and "Grasp 1 of" in cards[0]
+    assert f"{ranked[0].epsilon:.4f}" in cards[0] and cards[0].startswith("## #1 of")
 
 
 def test_replay_rejects_bad_input(tmp_path):
@@ -199,19 +258,28 @@ def test_replay_rejects_bad_input(tmp_path):
     assert default_output(empty) == tmp_path / "empty-replay.rrd"
 
 
-def test_train_command_writes_the_log_and_a_resume_continues_it(tmp_path):
+def test_train_command_writes_the_log_and_a_resume_continues_it(tmp_path, logged):
     runner = CliRunner()
     out = tmp_path / "run"
     args = ["train", "--object", "cylinder", "--episodes", "12", "--seed", "3", "-q"]
     result = runner.invoke(app, [*args, "--out", str(out)])
     assert result.exit_code == 0, result.output
     first = read_recording(out / "train.rrd")
+    # the cascade (the default, in stages) logs in the td-lambda fixture's layout
+    td = read_recording(logged[0].run_dir / "train.rrd").entities
+    layout = {e for e in td if e.startswith(("/series", "/world/search", "/world/hand"))}
+    assert layout <= set(first.entities), layout - set(first.entities)
     more = runner.invoke(app, ["train", "--resume", str(out), "--episodes", "20", "-q"])
     assert more.exit_code == 0, more.output
     second = read_recording(out / "train-resumed-1.rrd")
     assert second.recording_id == first.recording_id  # one recording in the viewer
-    episodes = second.entities["/" + paths.EPISODE_RETURN].indexes[paths.EPISODE]
+    episodes = second.entities["/" + paths.EPISODE_RETURN_RAW].indexes[paths.EPISODE]
     assert list(episodes) == list(range(13, 21))
+    cutoffs = [
+        read_rows(out / f, paths.VALUE_CUTOFFS) for f in ("train.rrd", "train-resumed-1.rrd")
+    ]
+    counts = [r["Scalars:scalars"][0] for part in cutoffs for r in part]
+    assert counts == sorted(counts)  # the count goes on from the first part
     steps_before = first.last_index(paths.STEP) or 0
     assert (
         min(
