@@ -7,11 +7,13 @@ import math
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 
 from grasp_rl.cli.app import app, fail
 from grasp_rl.core.errors import ConfigError
-from grasp_rl.graspset import GraspSet, GraspSetError, load_grasp_file
+from grasp_rl.graspset import GraspSet, GraspSetError, load_grasp_file, max_radius
+from grasp_rl.graspset.counts import GraspCounts, grasp_counts, held_counts
 
 FORMATS = {"h5": ".h5", "json": ".json"}
 EXIT_NOTHING = 3
@@ -103,6 +105,16 @@ def export_(
             help="Keep grasps that 'grasp-rl verify' found holding in all six directions.",
         ),
     ] = False,
+    min_robust_epsilon: Annotated[
+        float | None,
+        typer.Option(help="Keep grasps whose robust epsilon ('grasp-rl verify') is >= this."),
+    ] = None,
+    min_p_force_closure: Annotated[
+        float | None,
+        typer.Option(
+            help="Keep grasps whose probability of force closure under pose noise is >= this."
+        ),
+    ] = None,
     top: Annotated[int | None, typer.Option(help="Keep at most this many (best first).")] = None,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing files.")] = False,
     position_tol: PositionTol = 0.01,
@@ -125,17 +137,30 @@ def export_(
     fmt = _format(format_, out)
     if top is not None and top < 1:
         raise ConfigError(f"--top must be >= 1, got {top}")
-    if min_epsilon is not None and not math.isfinite(min_epsilon):
-        raise ConfigError(f"--min-epsilon must be a finite number, got {min_epsilon}")
+    for flag, value in (
+        ("--min-epsilon", min_epsilon),
+        ("--min-robust-epsilon", min_robust_epsilon),
+        ("--min-p-force-closure", min_p_force_closure),
+    ):
+        if value is not None and not math.isfinite(value):
+            raise ConfigError(f"{flag} must be a finite number, got {value}")
     check_tolerances(position_tol, angle_tol, spread_tol)
     path = grasp_file_of(source)
     grasp_set = load_grasp_file(path)
     if len(grasp_set) == 0:
         fail(f"{path} holds no grasps: nothing to export", EXIT_NOTHING)
-    kept = grasp_set.filter(min_epsilon=min_epsilon, verified_only=verified_only, top=top)
+    kept = grasp_set.filter(
+        min_epsilon=min_epsilon,
+        verified_only=verified_only,
+        top=top,
+        min_robust_epsilon=min_robust_epsilon,
+        min_p_force_closure=min_p_force_closure,
+    )
     if len(kept) == 0:
         verified = sum(g.verified for g in grasp_set)
-        hint = f" ({verified} verified: run 'grasp-rl verify {path}')" if verified_only else ""
+        needs_verify = verified_only or min_robust_epsilon is not None
+        needs_verify = needs_verify or min_p_force_closure is not None
+        hint = f" ({verified} verified: run 'grasp-rl verify {path}')" if needs_verify else ""
         fail(
             f"none of the {len(grasp_set)} grasps in {path} passes the filters{hint}: "
             "nothing to export",
@@ -169,7 +194,43 @@ def export_(
         f"exported {len(kept)} of {len(grasp_set)} grasps ({n} physically distinct{held}; "
         f"best epsilon {kept[0].epsilon:.4f}) to {out}"
     )
+    for line in count_lines(kept, position_tol, angle_tol, spread_tol):
+        print(line)
+    unverified = len(kept) - len(verified)
+    if unverified:
+        print(
+            f"unverified: {unverified} of the {len(kept)} exported grasps "
+            f"(run 'grasp-rl verify {path}' to verify them)"
+        )
     print(f"object mesh: {written.mesh_path()}")
+
+
+def count_lines(
+    grasp_set: GraspSet, position_tol: float, angle_tol: float, spread_tol: float
+) -> list[str]:
+    """The grasps, the physically distinct ones and those distinct by GraspIt!'s rule (counted
+    in the order found), and the same among the grasps holding in all six directions when
+    any was verified (grasp_rl.graspset.counts)."""
+    mesh = grasp_set.load_mesh()
+    com = grasp_set.com if np.all(np.isfinite(grasp_set.com)) else mesh.centroid
+    radius = max_radius(mesh, com)
+    tolerances = {
+        "position_tol": position_tol,
+        "angle_tol": math.radians(angle_tol),
+        "spread_tol": math.radians(spread_tol),
+    }
+
+    def show(c: GraspCounts) -> str:
+        return (
+            f"{c.grasps} grasps, {c.physically_distinct} physically distinct, "
+            f"{c.graspit_distinct} by GraspIt!'s rule"
+        )
+
+    lines = [f"distinct: {show(grasp_counts(grasp_set, radius, **tolerances))}"]
+    held = held_counts(grasp_set, radius, **tolerances)
+    if held is not None:
+        lines.append(f"holding in all six directions: {show(held)}")
+    return lines
 
 
 def _same_content(a: Path, b: Path) -> bool:

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import signal
 import sys
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import typer
@@ -24,7 +25,66 @@ from grasp_rl.cli.export_cmd import (
 )
 from grasp_rl.core.errors import ConfigError
 from grasp_rl.core.interrupt import EXIT_INTERRUPTED
-from grasp_rl.graspset import HOLD_DIRECTIONS, Grasp, GraspSet, load_grasp_file, save_grasp_file
+from grasp_rl.graspset import HOLD_DIRECTIONS, GraspSet, load_grasp_file, save_grasp_file
+
+if TYPE_CHECKING:
+    from grasp_rl.verify.verifier import VerifySettings
+
+GRAVITY = 9.81
+"""m/s^2: one object weight of hold force (`HoldSettings.acceleration`)."""
+
+RobustSamplesOption = Annotated[
+    int,
+    typer.Option(
+        help="Pose-noise samples per grasp for the robust epsilon and P(force closure) "
+        "(each closes the hand once; 0: skip).",
+    ),
+]
+SigmaPositionOption = Annotated[
+    float, typer.Option(help="Pose noise: standard deviation of the palm position, mm.")
+]
+SigmaAngleOption = Annotated[
+    float, typer.Option(help="Pose noise: standard deviation of the palm rotation, degrees.")
+]
+RobustSeedOption = Annotated[int, typer.Option(help="Seed of the pose noise.")]
+HoldForceOption = Annotated[
+    float,
+    typer.Option(help="Hold-test pull as a multiple of the object's weight (10: 10x weight)."),
+]
+
+
+def verify_settings(
+    robust_samples: int,
+    sigma_position: float,
+    sigma_angle: float,
+    robust_seed: int,
+    hold_force: float,
+) -> VerifySettings:
+    """The verifier's settings from the command-line units (mm, degrees, weights)."""
+    from grasp_rl.sim.hold import HoldSettings
+    from grasp_rl.verify.verifier import RobustSettings, VerifySettings
+
+    for flag, value in (
+        ("--sigma-position", sigma_position),
+        ("--sigma-angle", sigma_angle),
+    ):
+        if not (math.isfinite(value) and value >= 0):
+            raise ConfigError(f"{flag} must be a finite number >= 0, got {value}")
+    if robust_samples < 0:
+        raise ConfigError(f"--robust-samples must be >= 0, got {robust_samples}")
+    if robust_seed < 0:
+        raise ConfigError(f"--robust-seed must be >= 0, got {robust_seed}")
+    if not (math.isfinite(hold_force) and hold_force > 0):
+        raise ConfigError(f"--hold-force must be a finite number > 0, got {hold_force}")
+    return VerifySettings(
+        hold=HoldSettings(acceleration=hold_force * GRAVITY),
+        robust=RobustSettings(
+            samples=robust_samples,
+            sigma_position=sigma_position / 1000.0,
+            sigma_angle=math.radians(sigma_angle),
+            seed=robust_seed,
+        ),
+    )
 
 
 class _Stop:
@@ -70,11 +130,14 @@ def _summary(
         lines.append(
             f"epsilon and contact count re-simulated exactly for {reproduced} of {len(done)}"
         )
+    robust = [g for g in done if not math.isnan(g.robust_epsilon)]
+    if robust:
+        lines.append(
+            f"under pose noise ({len(robust)} grasps): mean robust epsilon "
+            f"{np.mean([g.robust_epsilon for g in robust]):.4f}, mean P(force closure) "
+            f"{np.mean([g.p_force_closure for g in robust]):.2f}"
+        )
     return lines
-
-
-def _needs_verifying(grasp: Grasp) -> bool:
-    return not grasp.verified or grasp.hold is None or grasp.lift_ok is None
 
 
 @app.command()
@@ -89,14 +152,22 @@ def verify(
         bool, typer.Option("--force", help="Verify again grasps that are already verified.")
     ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    robust_samples: RobustSamplesOption = 10,
+    sigma_position: SigmaPositionOption = 2.0,
+    sigma_angle: SigmaAngleOption = 2.0,
+    robust_seed: RobustSeedOption = 0,
+    hold_force: HoldForceOption = 1.0,
     position_tol: PositionTol = 0.01,
     angle_tol: AngleTol = 15.0,
     spread_tol: SpreadTol = 10.0,
 ) -> None:
-    """Re-simulate every grasp: lift it, then hold it against gravity along +-x, +-y, +-z.
+    """Re-simulate every grasp: lift it, hold it against gravity along +-x, +-y, +-z, and
+    close the hand at poses perturbed by noise (robust quality).
 
     Writes the results back into the file (atomically): per grasp lift_ok, hold (per
-    direction) and object_in_gripper = 1 if the object is held in all six directions, else 0.
+    direction), object_in_gripper = 1 if the object is held in all six directions, else 0,
+    robust_epsilon (mean epsilon over the noise samples) and p_force_closure (their share
+    with force closure).
     The object is the mesh beside the file with the file's mass, centre of mass and friction.
     Grasps already verified are skipped unless --force, so a second run goes on where an
     interrupted one stopped. Ctrl-C stops: the grasps verified so far are saved, the rest
@@ -108,10 +179,12 @@ def verify(
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {workers}")
     check_tolerances(position_tol, angle_tol, spread_tol)
+    settings = verify_settings(robust_samples, sigma_position, sigma_angle, robust_seed, hold_force)
+    tols = (position_tol, angle_tol, spread_tol)
     # From the start, so that a Ctrl-C while loading stops cleanly too.
     with _first_ctrl_c_stops() as stop:
         try:
-            _verify(source, workers, force, quiet, (position_tol, angle_tol, spread_tol), stop)
+            _verify(source, workers, force, quiet, tols, settings, stop)
         except KeyboardInterrupt:
             print("grasp-rl: aborted: nothing saved", file=sys.stderr)
             raise typer.Exit(EXIT_INTERRUPTED) from None
@@ -123,10 +196,12 @@ def _verify(
     force: bool,
     quiet: bool,
     tols: tuple[float, float, float],
+    settings: VerifySettings,
     stop: _Stop,
 ) -> None:
     from tqdm import tqdm
 
+    from grasp_rl.verify.run_verify import needs_verifying
     from grasp_rl.verify.verifier import (
         apply_verifications,
         default_workers,
@@ -139,7 +214,7 @@ def _verify(
     if len(grasp_set) == 0:
         fail(f"{path} holds no grasps: nothing to verify", EXIT_NOTHING)
     obj = verification_object(grasp_set)
-    todo = [i for i, g in enumerate(grasp_set) if force or _needs_verifying(g)]
+    todo = [i for i, g in enumerate(grasp_set) if force or needs_verifying(g)]
     if not todo:
         print(f"all {len(grasp_set)} grasps in {path} are verified already (--force: again)")
         for line in _summary(grasp_set, list(range(len(grasp_set))), None, tols):
@@ -153,6 +228,7 @@ def _verify(
             obj,
             indices=todo,
             workers=n_workers,
+            settings=settings,
             on_result=lambda i, v: bar.update(1),
             should_stop=lambda: stop.requested,
         )

@@ -129,6 +129,12 @@ class Grasp:
     """Verification: 1 held, 0 lost (a fraction for repeated trials); NaN until verified."""
     hold: np.ndarray | None = None
     """(6,) bool, verification per pull direction (`HOLD_DIRECTIONS`); None until verified."""
+    robust_epsilon: float = math.nan
+    """Verification: mean ε over pose-noise samples (Dex-Net's robust Ferrari–Canny); NaN
+    until computed."""
+    p_force_closure: float = math.nan
+    """Verification: share of pose-noise samples with force closure (ε > 0); NaN until
+    computed."""
 
     def __post_init__(self) -> None:
         transform = as_array("transform", self.transform, (4, 4), True)
@@ -141,8 +147,12 @@ class Grasp:
         )
         if not isinstance(self.contacts, Contacts):
             raise TypeError(f"contacts must be Contacts, got {type(self.contacts).__name__}")
-        for name in ("spread", "epsilon", "volume", "reward"):
+        for name in ("spread", "epsilon", "volume", "reward", "robust_epsilon"):
             set_(self, name, as_float(name, getattr(self, name)))
+        pfc = as_float("p_force_closure", self.p_force_closure)
+        if not (math.isnan(pfc) or 0.0 <= pfc <= 1.0):
+            raise ValueError(f"p_force_closure must lie in [0, 1] or be NaN, got {pfc}")
+        set_(self, "p_force_closure", pfc)
         set_(self, "episode", _optional_int("episode", self.episode))
         set_(self, "trial", _optional_int("trial", self.trial))
         if self.state is not None:

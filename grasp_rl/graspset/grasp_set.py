@@ -133,19 +133,26 @@ class GraspSet:
         min_epsilon: float | None = None,
         verified_only: bool = False,
         top: int | None = None,
+        min_robust_epsilon: float | None = None,
+        min_p_force_closure: float | None = None,
     ) -> GraspSet:
         """A copy holding the grasps that pass, best ε first.
 
         min_epsilon: keep grasps with ε >= this (NaN ε never passes).
         verified_only: keep grasps that were verified and held the object (`Grasp.held`).
         top: then keep at most this many.
+        min_robust_epsilon, min_p_force_closure: keep grasps whose robust quality is at least
+            this (a grasp without one, NaN, never passes).
         """
         if top is not None and top < 0:
             raise ValueError(f"top must be >= 0, got {top}")
         kept = [
             g
             for g in self.sorted_by_epsilon()
-            if (min_epsilon is None or g.epsilon >= min_epsilon) and (not verified_only or g.held)
+            if (min_epsilon is None or g.epsilon >= min_epsilon)
+            and (not verified_only or g.held)
+            and (min_robust_epsilon is None or g.robust_epsilon >= min_robust_epsilon)
+            and (min_p_force_closure is None or g.p_force_closure >= min_p_force_closure)
         ]
         return self.with_grasps(kept if top is None else kept[:top])
 

@@ -9,6 +9,7 @@ Layout (format version 1; N grasps, M contacts in all, S state entries in all)::
     gripper/type (str)
     grasps/transforms                      (N, 4, 4) palm frame in the object frame
     grasps/qualities/epsilon, volume, reward            (N,) float64
+    grasps/qualities/robust_epsilon, p_force_closure    (N,) float64, NaN = not computed
     grasps/qualities/flex/object_in_gripper             (N,) float64, NaN = not verified
     grasps/barrett/spread (N,), joint_positions (N, 8) [attr joint_names], n_contacts (N,)
     grasps/found/episode, trial            (N,) int64, -1 = unknown
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -76,6 +78,8 @@ def _columns(grasp_set: GraspSet) -> dict[str, np.ndarray]:
         "grasps/qualities/epsilon": floats("epsilon"),
         "grasps/qualities/volume": floats("volume"),
         "grasps/qualities/reward": floats("reward"),
+        "grasps/qualities/robust_epsilon": floats("robust_epsilon"),
+        "grasps/qualities/p_force_closure": floats("p_force_closure"),
         OBJECT_IN_GRIPPER_KEYS[0]: floats("object_in_gripper"),
         "grasps/barrett/spread": floats("spread"),
         "grasps/barrett/joint_positions": np.array(
@@ -203,6 +207,8 @@ def _read(f: h5py.File, path: Path) -> GraspSet:
     object_in_gripper = floats(oig_key)
     epsilon, volume = floats("grasps/qualities/epsilon"), floats("grasps/qualities/volume")
     reward, spread = floats("grasps/qualities/reward"), floats("grasps/barrett/spread")
+    robust_epsilon = floats("grasps/qualities/robust_epsilon")
+    p_force_closure = floats("grasps/qualities/p_force_closure")
     joints = floats("grasps/barrett/joint_positions", (8,))
     if "grasps/barrett/joint_positions" in f:
         _names(f["grasps/barrett/joint_positions"], "joint_names", JOINT_NAMES)
@@ -251,6 +257,8 @@ def _read(f: h5py.File, path: Path) -> GraspSet:
                     lift_ok=None if lift_ok[i] < 0 else bool(lift_ok[i]),
                     object_in_gripper=object_in_gripper[i],
                     hold=None if hold[i, 0] < 0 else hold[i].astype(bool),
+                    robust_epsilon=robust_epsilon[i],
+                    p_force_closure=p_force_closure[i],
                 )
             )
         except ValueError as error:
@@ -297,4 +305,15 @@ def load_h5(path: str | os.PathLike[str]) -> GraspSet:
     except GraspSetError as error:
         raise GraspSetError(f"{path}: {error}") from error
     except OSError as error:
-        raise GraspSetError(f"{path}: unreadable HDF5 file ({error})") from error
+        raise GraspSetError(f"{path}: {_damage(str(error))}") from None
+
+
+def _damage(message: str) -> str:
+    """What an HDF5 library error says about the file, in plain words."""
+    sizes = re.search(r"eof = (\d+).*stored_eof = (\d+)", message)
+    if sizes:
+        return (
+            f"the file is truncated ({sizes[1]} of its {sizes[2]} bytes are there); restore it "
+            "from a copy or write it again"
+        )
+    return f"the HDF5 file is damaged ({message.splitlines()[0]}); restore it from a copy"

@@ -11,7 +11,8 @@ Layout (format version 1)::
      "metadata": {...},
      "grasps": [{"transform", "spread", "joint_positions", "contacts": {"positions",
                  "normals", "forces", "links"}, "epsilon", "volume", "reward", "episode",
-                 "trial", "state", "lift_ok", "object_in_gripper", "hold"}, ...]}
+                 "trial", "state", "lift_ok", "object_in_gripper", "hold", "robust_epsilon",
+                 "p_force_closure"}, ...]}
 
 The records are what `load_json` reads; the ACRONYM keys are copies and must agree with them.
 Floats are written with `repr` precision, so a round trip is exact. JSON has no NaN: a NaN
@@ -89,6 +90,8 @@ def _record(g: Grasp) -> dict[str, Any]:
         "lift_ok": g.lift_ok,
         "object_in_gripper": _out(g.object_in_gripper),
         "hold": None if g.hold is None else g.hold.tolist(),
+        "robust_epsilon": _out(g.robust_epsilon),
+        "p_force_closure": _out(g.p_force_closure),
     }
 
 
@@ -167,6 +170,8 @@ def _grasp(r: Any) -> Grasp:
             lift_ok=r.get("lift_ok"),
             object_in_gripper=_in(r.get("object_in_gripper"), "object_in_gripper"),
             hold=r.get("hold"),
+            robust_epsilon=_in(r.get("robust_epsilon"), "robust_epsilon"),
+            p_force_closure=_in(r.get("p_force_closure"), "p_force_closure"),
         )
     except KeyError as error:
         raise GraspSetError(f"has no {error.args[0]!r}") from error
@@ -226,8 +231,15 @@ def load_json(path: str | os.PathLike[str]) -> GraspSet:
         )
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise GraspSetError(f"{path}: not a JSON file ({error})") from error
+    except UnicodeDecodeError:
+        raise GraspSetError(f"{path}: not a JSON file (not UTF-8 text)") from None
+    except json.JSONDecodeError as error:
+        raise GraspSetError(
+            f"{path}: not valid JSON, the file is truncated or damaged ({error.msg} at line "
+            f"{error.lineno}, column {error.colno}); restore it from a copy or write it again"
+        ) from None
+    except RecursionError:
+        raise GraspSetError(f"{path}: not a grasp file (JSON nested too deeply)") from None
     try:
         return _read(doc, path)
     except GraspSetError as error:

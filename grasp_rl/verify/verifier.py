@@ -7,12 +7,20 @@ order and of the number of worker processes):
    contacts, scored by `grasp_rl.search.evaluation.score_outcome`, re-simulate the stored ε;
 2. the hold test (`grasp_rl.sim.hold`, as DexGraspNet validates grasps): with the hand closed,
    gravity pulls along +x, -x, +y, -y, +z, -z of the object frame in turn (`HOLD_DIRECTIONS`),
-   for 1 s each, without the table.
+   for 1 s each, without the table (`HoldSettings.acceleration`: 1 g, or a multiple of the
+   object's weight);
+3. the robust quality (Dex-Net's robust Ferrari–Canny, `RobustSettings`): the palm pose is
+   perturbed N times by Gaussian noise (σ of position and of angle, the rotation noise a
+   rotation vector applied in the object frame), each sample closes the hand anew and is
+   scored as in the search; ``robust_epsilon`` is the mean ε, ``p_force_closure`` the share of
+   samples with ε > 0. The noise of a grasp is seeded by the setting's seed and the grasp's
+   transform, so it does not depend on the order, the file or the number of workers; with
+   σ = 0 every sample is the grasp itself and robust ε equals ε.
 
 What is written back into a grasp (`Verification.applied_to`): ``hold`` (6,) bool per
 direction; ``object_in_gripper`` = 1.0 when the object is held in all six directions, else 0.0
 (DexGraspNet counts a grasp valid only when all six hold; the per-direction detail is in
-``hold``); ``lift_ok``.
+``hold``); ``lift_ok``; ``robust_epsilon`` and ``p_force_closure`` (NaN with no samples).
 
 The object comes from the grasp file: its mesh beside the file, with the file's mass, centre
 of mass and friction (`verification_object`). Many grasps run in worker processes, one
@@ -33,17 +41,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
+from scipy.spatial.transform import Rotation
 
 from grasp_rl.graspset import HOLD_DIRECTIONS, Grasp, GraspSet
 from grasp_rl.objects.model import GraspObject
 from grasp_rl.search.evaluation import score_outcome
-from grasp_rl.sim.executor import ExecutorSettings, GraspExecutor
+from grasp_rl.sim.executor import ExecutorSettings, FrameHook, GraspExecutor
 from grasp_rl.sim.hold import HoldSettings, hold_test
 from grasp_rl.verify.rebuild import verification_object
 
 __all__ = [
     "DIRECTIONS",
     "GraspVerifier",
+    "RobustSettings",
     "Verification",
     "VerifyResult",
     "VerifySettings",
@@ -61,10 +71,44 @@ DIRECTIONS = np.array(
 
 
 @dataclass(frozen=True)
+class RobustSettings:
+    """The pose noise of the robust quality; `samples` = 0 skips it."""
+
+    samples: int = 10
+    """Noise samples per grasp, each a full closing of the hand."""
+    sigma_position: float = 0.002
+    """Standard deviation of the palm position per axis, metres."""
+    sigma_angle: float = np.radians(2.0)
+    """Standard deviation of the rotation vector per axis, radians."""
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.samples < 0:
+            raise ValueError(f"robust samples must be >= 0, got {self.samples}")
+        if not (self.sigma_position >= 0 and self.sigma_angle >= 0):
+            raise ValueError("robust sigmas must be >= 0")
+        if self.seed < 0:
+            raise ValueError(f"robust seed must be >= 0, got {self.seed}")
+
+    def poses(self, transform: npt.ArrayLike) -> np.ndarray:
+        """(samples, 4, 4) perturbed palm poses of `transform`, seeded by it and `seed`."""
+        t = np.asarray(transform, dtype=np.float64)
+        entropy = [self.seed, *np.frombuffer(np.ascontiguousarray(t).tobytes(), np.uint32)]
+        rng = np.random.default_rng(np.random.SeedSequence([int(v) for v in entropy]))
+        shifts = rng.normal(0.0, 1.0, (self.samples, 3)) * self.sigma_position
+        turns = rng.normal(0.0, 1.0, (self.samples, 3)) * self.sigma_angle
+        out = np.repeat(t[None], self.samples, axis=0)
+        out[:, :3, :3] = Rotation.from_rotvec(turns).as_matrix() @ t[:3, :3]
+        out[:, :3, 3] += shifts
+        return out
+
+
+@dataclass(frozen=True)
 class VerifySettings:
     """How grasps are verified."""
 
     hold: HoldSettings = field(default_factory=HoldSettings)
+    robust: RobustSettings = field(default_factory=RobustSettings)
     executor: ExecutorSettings | None = None
     """Executor settings; None: the defaults, which are what `grasp-rl train` uses."""
 
@@ -83,7 +127,11 @@ class Verification:
     n_contacts: int
     """Contacts of the re-simulated grasp."""
     steps: int = 0
-    """Physics steps used: two closings, the lift and the six holds."""
+    """Physics steps used: the closings, the lift and the six holds."""
+    robust_epsilon: float = float("nan")
+    """Mean ε over the pose-noise samples; NaN with none."""
+    p_force_closure: float = float("nan")
+    """Share of the pose-noise samples with force closure; NaN with none."""
 
     @property
     def object_in_gripper(self) -> float:
@@ -95,12 +143,15 @@ class Verification:
         return self.epsilon == grasp.epsilon and self.n_contacts == len(grasp.contacts)
 
     def applied_to(self, grasp: Grasp) -> Grasp:
-        """`grasp` with this verification's lift_ok, hold and object_in_gripper."""
+        """`grasp` with this verification's lift_ok, hold, object_in_gripper and robust
+        quality."""
         return dataclasses.replace(
             grasp,
             lift_ok=self.lift_ok,
             hold=self.hold.copy(),
             object_in_gripper=self.object_in_gripper,
+            robust_epsilon=self.robust_epsilon,
+            p_force_closure=self.p_force_closure,
         )
 
 
@@ -112,11 +163,19 @@ class GraspVerifier:
         self.settings = settings if settings is not None else VerifySettings()
         self.executor = GraspExecutor(obj, settings=self.settings.executor)
 
-    def verify(self, transform: npt.ArrayLike, spread: float) -> Verification:
-        """Lift test, ε and the six-direction hold test of one grasp."""
-        lifted = self.executor.execute(transform, spread, lift=True)
-        _, info = score_outcome(lifted, self.obj)
-        held = hold_test(self.executor, transform, spread, DIRECTIONS, self.settings.hold)
+    def verify(
+        self, transform: npt.ArrayLike, spread: float, *, recorder: FrameHook | None = None
+    ) -> Verification:
+        """Lift test, ε and the six-direction hold test of one grasp (no robust quality: see
+        `verify_robust`). `recorder` sees the state after every chunk of steps
+        (`GraspExecutor.recorder`); the result is the same."""
+        self.executor.recorder = recorder
+        try:
+            lifted = self.executor.execute(transform, spread, lift=True)
+            _, info = score_outcome(lifted, self.obj)
+            held = hold_test(self.executor, transform, spread, DIRECTIONS, self.settings.hold)
+        finally:
+            self.executor.recorder = None
         return Verification(
             lift_ok=bool(lifted.lift_ok),
             hold=held.held,
@@ -125,6 +184,32 @@ class GraspVerifier:
             n_contacts=lifted.n_contacts,
             steps=lifted.steps + held.outcome.steps + held.steps,
         )
+
+    def verify_robust(self, transform: npt.ArrayLike, spread: float) -> Verification:
+        """`verify`, then the robust quality under the settings' pose noise: what
+        `verify_grasps` (and so `grasp-rl verify` and `train`) computes per grasp."""
+        verification = self.verify(transform, spread)
+        robust, p_closure, steps = self.robust_quality(transform, spread)
+        return dataclasses.replace(
+            verification,
+            steps=verification.steps + steps,
+            robust_epsilon=robust,
+            p_force_closure=p_closure,
+        )
+
+    def robust_quality(self, transform: npt.ArrayLike, spread: float) -> tuple[float, float, int]:
+        """Mean ε, share of force closure and physics steps over the pose-noise samples
+        (NaN, NaN, 0 with none). A sample in collision counts as ε = 0."""
+        poses = self.settings.robust.poses(transform)
+        if len(poses) == 0:
+            return float("nan"), float("nan"), 0
+        eps = np.zeros(len(poses))
+        steps = 0
+        for k, pose in enumerate(poses):
+            outcome = self.executor.execute(pose, spread)
+            eps[k] = score_outcome(outcome, self.obj)[1]["epsilon"]
+            steps += outcome.steps
+        return float(eps.mean()), float(np.mean(eps > 0.0)), steps
 
 
 @dataclass
@@ -175,7 +260,7 @@ def _init_worker(obj: GraspObject, settings: VerifySettings) -> None:
 
 def _verify_in_worker(index: int, transform: np.ndarray, spread: float) -> tuple[int, Verification]:
     assert _WORKER is not None, "worker not initialised"
-    return index, _WORKER.verify(transform, spread)
+    return index, _WORKER.verify_robust(transform, spread)
 
 
 def verify_grasps(
@@ -221,7 +306,7 @@ def verify_grasps(
             if stop():
                 interrupted = True
                 break
-            keep(i, verifier.verify(gs[i].transform, gs[i].spread))
+            keep(i, verifier.verify_robust(gs[i].transform, gs[i].spread))
     elif todo:
         interrupted = _in_pool(gs, todo, obj, settings, workers, keep, stop)
     return VerifyResult(results, interrupted, workers, time.perf_counter() - t0)

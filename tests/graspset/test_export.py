@@ -27,13 +27,14 @@ from grasp_rl.graspset import (
 )
 from grasp_rl.objects import load_object
 from grasp_rl.search.evaluation import score_outcome
+from grasp_rl.search.grid import GridConfig
 from grasp_rl.sim.executor import GraspExecutor
 from grasp_rl.training.agent_run import AgentRun
 from grasp_rl.training.config import TrainConfig
 from grasp_rl.verify.verifier import verification_object
 
 GRASP_RL = [sys.executable, "-c", "from grasp_rl.cli import main; main()"]
-RUN = TrainConfig(method="td-lambda", episodes=200, seed=0, checkpoint_every=200)
+RUN = TrainConfig(method="td-lambda", grid=GridConfig(), episodes=200, seed=0, checkpoint_every=200)
 RUN = replace(RUN, object=replace(RUN.object, name="cylinder"))
 
 

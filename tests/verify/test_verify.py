@@ -24,6 +24,7 @@ import trimesh
 
 from grasp_rl.graspset import GraspSet, export_grasp_set, load_h5, load_json
 from grasp_rl.objects import load_object
+from grasp_rl.search.grid import GridConfig
 from grasp_rl.sim.executor import GraspExecutor, pose_from_rpy
 from grasp_rl.sim.hold import hold_test
 from grasp_rl.training.agent_run import AgentRun
@@ -37,7 +38,7 @@ from grasp_rl.verify.verifier import (
 )
 
 GRASP_RL = [sys.executable, "-c", "from grasp_rl.cli import main; main()"]
-RUN = TrainConfig(method="td-lambda", episodes=200, seed=0, checkpoint_every=200)
+RUN = TrainConfig(method="td-lambda", grid=GridConfig(), episodes=200, seed=0, checkpoint_every=200)
 RUN = replace(RUN, object=replace(RUN.object, name="cylinder"))
 # The side power grasp of tests/sim/test_executor.py: palm 9 cm from the axis, facing it.
 POWER_GRASP = pose_from_rpy([-0.09, 0.0, 0.06], [0.0, math.pi / 2, 0.0])
