@@ -12,6 +12,9 @@ An agent acts on what the Gymnasium env gives it, the observation and ``info`` (
 episode is over for the agent (after the grasp, at truncation, or at a dead end); the agent
 closes its own episode then. `end_episode` is for a loop that abandons an episode early.
 
+Optional: ``episode_series() -> dict[str, float]``, the agent's own figures of the episode
+just played (e.g. a deep learner's loss), which the run's Rerun log records as series.
+
 Checkpoints: `state_dict` returns plain data (dicts, lists, scalars, numpy arrays: see
 `grasp_rl.core.checkpoint`), and `load_state_dict` into an agent built the same way continues
 exactly where the saved one stood.

@@ -1,8 +1,8 @@
 """The monolithic learner as an `Agent`: one `TDLambdaAgent` over whole lattice cells.
 
-The state is the cell of the observation (its first seven entries: position, orientation,
-spread; the ``tried`` flag is implied, as a tried cell ends the episode), the mask is
-``info["action_mask"]``. At truncation the last move is learned from with its bootstrap
+The state is the env's lattice cell, ``info["cell"]`` (position, orientation, spread; the
+``tried`` flag is implied, as a tried cell ends the episode), whatever the observation, the
+mask is ``info["action_mask"]``. At truncation the last move is learned from with its bootstrap
 (the episode was cut, not ended) and the episode is closed.
 """
 
@@ -17,17 +17,14 @@ from grasp_rl.agents.config import TDLambdaConfig
 from grasp_rl.agents.protocol import CutoffEvent, TableStats
 from grasp_rl.agents.td_lambda import TDLambdaAgent
 
-CELL_LENGTH = 7
-"""Entries of the observation that make the lattice cell."""
 
-
-def cell_of(observation: np.ndarray) -> tuple[int, ...]:
-    """The lattice cell of an observation of `grasp_rl.env.GraspSearchEnv`."""
-    return tuple(int(v) for v in observation[:CELL_LENGTH])
+def cell_of(info: Mapping[str, Any]) -> tuple[int, ...]:
+    """The lattice cell of a step of `grasp_rl.env.GraspSearchEnv` (its ``info["cell"]``)."""
+    return tuple(int(v) for v in info["cell"])
 
 
 class TabularAgent:
-    """TD(λ) with a dynamic Q-table and the value cutoff, keyed by the observation's cell.
+    """TD(λ) with a dynamic Q-table and the value cutoff, keyed by the env's cell.
 
     n_actions: the env's action count; grasp_actions: the terminal action(s) the cutoff
     applies to; config, seed: as `TDLambdaAgent`.
@@ -49,7 +46,7 @@ class TabularAgent:
 
     # -- the Agent protocol -------------------------------------------------------------
     def begin_episode(self, observation: np.ndarray, info: Mapping[str, Any]) -> int | None:
-        return self.learner.begin_episode(cell_of(observation), info["action_mask"])
+        return self.learner.begin_episode(cell_of(info), info["action_mask"])
 
     def step(
         self,
@@ -61,7 +58,7 @@ class TabularAgent:
     ) -> int | None:
         if terminated:
             return self.learner.step(reward, None, None, True)
-        action = self.learner.step(reward, cell_of(observation), info["action_mask"], False)
+        action = self.learner.step(reward, cell_of(info), info["action_mask"], False)
         if truncated and action is not None:
             self.learner.end_episode()
             return None

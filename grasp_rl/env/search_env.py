@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -21,8 +21,11 @@ from grasp_rl.env.approach import (
 from grasp_rl.graspset import GraspSet
 from grasp_rl.objects.model import GraspObject
 from grasp_rl.search.evaluation import Evaluation, GraspCollector, GraspEvaluator
+from grasp_rl.search.features import FEATURE_NAMES, CellFeatures
 from grasp_rl.search.grid import ALL_ACTIONS, GRASP, Cell, Grid, GridConfig
 from grasp_rl.search.reward import RewardConfig
+
+Observation = Literal["cell", "features"]
 
 
 @dataclass(frozen=True)
@@ -47,6 +50,9 @@ class EnvConfig:
     """Keep the hand where its closing fingers can touch the object: moves to cells from
     which they cannot are masked like collisions (the search spends no trial on poses that
     can only miss), and episodes start at the first such cell along the approach."""
+    observation: Observation = "cell"
+    """``cell``: the lattice cell and the tried flag as ``MultiDiscrete`` from 0; ``features``:
+    the cell's features (grasp_rl.search.features) as a float32 ``Box``."""
 
     def __post_init__(self) -> None:
         unknown = [a for a in self.actions if a not in ALL_ACTIONS]
@@ -65,15 +71,25 @@ class EnvConfig:
             raise ConfigError(f"env.max_steps must be >= 1, got {self.max_steps}")
         if self.standoff < 0:
             raise ConfigError(f"env.standoff must be >= 0, got {self.standoff}")
+        if self.observation not in ("cell", "features"):
+            raise ConfigError(
+                f"env.observation must be 'cell' or 'features', got {self.observation!r}"
+            )
 
 
 class GraspSearchEnv(gym.Env):
     """Search for grasps by moving the open hand around an object on a lattice.
 
     ## Observation
-    ``MultiDiscrete`` of 8 ints: the lattice cell ``(i, j, k, roll, pitch, yaw, spread)``
-    (grasp_rl.search.grid: position ``i, j, k`` times the position step, angles times the angle
-    step, spread level) and ``tried`` (1 once the grasp was executed).
+    ``config.observation = "cell"`` (default): ``MultiDiscrete`` of 8 ints, each from 0 (as
+    libraries that one-hot encode observations expect): the lattice cell
+    ``(i, j, k, roll, pitch, yaw, spread)`` (grasp_rl.search.grid: position ``i, j, k`` times
+    the position step, angles times the angle step, spread level) minus the lowest cell of
+    the workspace (`cell_offset`), and ``tried`` (1 once the grasp was executed);
+    `cell_of` turns it back into the cell, which ``info["cell"]`` also gives.
+    ``"features"``: ``Box`` of float32, the cell's features (`features`, names in
+    `feature_names`): palm pose relative to the object and its size, spread, tried, and
+    rays from the palm and the fingers to the object (grasp_rl.search.features).
 
     ## Actions
     ``Discrete(len(config.actions))``, by default:
@@ -148,7 +164,7 @@ class GraspSearchEnv(gym.Env):
         self.actions = self.config.actions
         self.grasp_action = self.actions.index(GRASP)
         self.action_space = spaces.Discrete(len(self.actions))
-        lo = np.array([*self.grid.lower, 0, -self.grid.pitch_limit, 0, 0, 0])
+        lo = np.array([*self.grid.lower, 0, -self.grid.pitch_limit, 0, 0], dtype=np.int64)
         hi = np.array(
             [
                 *self.grid.upper,
@@ -156,10 +172,16 @@ class GraspSearchEnv(gym.Env):
                 self.grid.pitch_limit,
                 self.grid.n_angles - 1,
                 self.grid.n_spreads - 1,
-                1,
             ]
         )
-        self.observation_space = spaces.MultiDiscrete(hi - lo + 1, start=lo, dtype=np.int64)
+        self.cell_offset = lo
+        """(7,) the lowest cell of the workspace: the cell observation is ``cell - offset``."""
+        self._features: CellFeatures | None = None
+        if self.config.observation == "features":
+            f = self.cell_features
+            self.observation_space = spaces.Box(f.low, f.high, dtype=np.float32)
+        else:
+            self.observation_space = spaces.MultiDiscrete(np.append(hi - lo + 1, 2), dtype=np.int64)
         self._masks: dict[Cell, np.ndarray] = {}
         self._starts: dict[str, list[Cell]] = {}
         self.cell: Cell | None = None
@@ -178,6 +200,32 @@ class GraspSearchEnv(gym.Env):
     @property
     def grasp_set(self) -> GraspSet:
         return self.collector.grasp_set
+
+    # -- observations ----------------------------------------------------------------------
+    feature_names = FEATURE_NAMES
+    """What each entry of `features` (and of the ``features`` observation) is."""
+
+    @property
+    def cell_features(self) -> CellFeatures:
+        """The feature extractor of this env's lattice and object (built on first use)."""
+        if self._features is None:
+            self._features = CellFeatures(self.obj, self.grid)
+        return self._features
+
+    def features(self, cell: Cell | None = None, tried: bool | None = None) -> np.ndarray:
+        """(len(feature_names),) float32 features of `cell` (default: the current one) with
+        the ``tried`` flag (default: the current episode's)."""
+        cell = self.cell if cell is None else cell
+        if cell is None:
+            raise RuntimeError("no current cell: reset() first, or pass a cell")
+        return self.cell_features.vector(cell, self.tried if tried is None else tried)
+
+    def cell_of(self, observation: np.ndarray) -> Cell:
+        """The lattice cell of a ``cell`` observation."""
+        if self.config.observation != "cell":
+            raise ValueError("cell_of reads the 'cell' observation; use info['cell']")
+        c = np.asarray(observation[:7], dtype=np.int64) + self.cell_offset
+        return tuple(int(v) for v in c)  # type: ignore[return-value]
 
     # -- checkpoints -------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
@@ -248,11 +296,12 @@ class GraspSearchEnv(gym.Env):
             if self.config.reachable_only:
                 cells = []
                 for rolled in rolled_about_approach(self.grid, cell):
+                    lines = approach_lines(self.grid, self.bounds, rolled)  # for every spread
                     for spread in range(self.grid.n_spreads):
                         first = next(
                             (
                                 (*c[:6], spread)
-                                for line in approach_lines(self.grid, self.bounds, rolled)
+                                for line in lines
                                 for c in line
                                 if self._allowed((*c[:6], spread))
                             ),
@@ -268,7 +317,9 @@ class GraspSearchEnv(gym.Env):
 
     def _obs(self) -> np.ndarray:
         assert self.cell is not None
-        return np.array([*self.cell, int(self.tried)], dtype=np.int64)
+        if self.config.observation == "features":
+            return self.features()
+        return np.append(np.asarray(self.cell, dtype=np.int64) - self.cell_offset, int(self.tried))
 
     def _info(self, **extra: Any) -> dict[str, Any]:
         return {"action_mask": self.action_masks(), "cell": self.cell, **extra}

@@ -72,7 +72,7 @@ def test_masked_moves_do_nothing_and_allowed_moves_move(env):
     assert info["invalid_action"] and env.cell == before and reward == 0.0
     obs, *_ = env.step(allowed[0])
     assert env.cell == env.grid.move(before, env.actions[allowed[0]])
-    assert tuple(obs[:7]) == env.cell and obs[7] == 0
+    assert env.cell_of(obs) == env.cell and obs[7] == 0
 
 
 def test_grasp_trials_and_physics_evaluations_are_counted_apart(cylinder):
