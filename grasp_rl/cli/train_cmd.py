@@ -2,18 +2,30 @@
 
 from __future__ import annotations
 
+import contextlib
+import shutil
 import sys
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from grasp_rl.cli.app import app
+from grasp_rl.cli.verify_cmd import (
+    HoldForceOption,
+    RobustSamplesOption,
+    verify_settings,
+)
 from grasp_rl.core.configio import from_dict, load_toml, merge, to_dict
 from grasp_rl.core.errors import ConfigError, RunDirError
-from grasp_rl.core.interrupt import EXIT_INTERRUPTED
+from grasp_rl.core.interrupt import EXIT_INTERRUPTED, deferred_interrupt
 from grasp_rl.training import registry, rundir
 from grasp_rl.training.config import TrainConfig
+from grasp_rl.training.outcomes import describe as describe_outcomes
+
+if TYPE_CHECKING:
+    from grasp_rl.verify.verifier import VerifySettings
 
 
 def method_help() -> str:
@@ -64,8 +76,10 @@ def _print_summary(summary: dict[str, Any], run_dir: Path, interrupted: bool) ->
     state = "interrupted, saved" if interrupted else "done"
     print(
         f"{state}: {summary['distinct_grasps']} stable grasps "
-        f"({summary['physically_distinct_grasps']} physically distinct, best epsilon "
-        f"{summary['best_epsilon']:.4f}) in {summary['grasp_trials']} grasp trials, "
+        f"({summary['physically_distinct_grasps']} physically distinct, "
+        f"{summary['graspit_distinct_grasps']} distinct by GraspIt!'s rule, best epsilon "
+        f"{summary['best_epsilon']:.4f}) in {summary['grasp_trials']} grasp trials "
+        f"({describe_outcomes(summary['trial_outcomes'])}), "
         f"{summary['physics_evaluations']} physics evaluations, "
         f"{summary['q_table_entries']} Q-table entries, {summary['wall_time_s']:.1f} s "
         f"({summary['method']})"
@@ -75,31 +89,111 @@ def _print_summary(summary: dict[str, Any], run_dir: Path, interrupted: bool) ->
         print(f"continue with: grasp-rl train --resume {run_dir}")
 
 
-def _start(config: TrainConfig, out: Path | None) -> Any:
+_RUN_OUTPUTS = (*rundir.RUN_FILES, "grasps.obj", "train.rrd")
+"""What a new run writes into its folder (the mesh beside the grasps, the Rerun log)."""
+
+
+@contextlib.contextmanager
+def _discard_unsaved(run_dir: Path, created: Path | None) -> Iterator[None]:
+    """A new run that stops before its first checkpoint (an error, a Ctrl-C) leaves no folder
+    that `--resume` would refuse: what it wrote is removed, and `created`, the outermost
+    folder made for it (None: the run folder existed before)."""
+    try:
+        yield
+    except BaseException as exc:
+        if (run_dir / rundir.CHECKPOINT).is_file():
+            if isinstance(exc, KeyboardInterrupt):  # the second Ctrl-C: no wait for the episode
+                raise KeyboardInterrupt(
+                    f"stopped at once; {run_dir} holds the last checkpoint: continue with "
+                    f"grasp-rl train --resume {run_dir}"
+                ) from None
+            raise
+        if created is not None:
+            shutil.rmtree(created, ignore_errors=True)
+        else:
+            for name in _RUN_OUTPUTS:
+                (run_dir / name).unlink(missing_ok=True)
+        if isinstance(exc, KeyboardInterrupt):
+            raise KeyboardInterrupt(
+                f"before the first episode ended; nothing was kept ({run_dir} "
+                f"{'removed' if created is not None else 'left as it was'})"
+            ) from None
+        raise
+
+
+def _new_root(path: Path) -> Path | None:
+    """The outermost of `path` and its parents that does not exist yet (None: it exists)."""
+    missing = [p for p in (path, *path.parents) if not p.exists()]
+    return missing[-1] if missing else None
+
+
+def _start(config: TrainConfig, out: Path | None) -> tuple[Any, Path | None]:
+    """A new run of `config` in `out` (default: a new folder), and the outermost folder this
+    made for it (None if the run folder existed)."""
+    from grasp_rl.training.limits import check_run_size
     from grasp_rl.training.run import load_run_object, start_run
 
-    obj = load_run_object(config)  # fail on a bad object before creating a folder
-    run_dir = rundir.prepare_new(out or rundir.default_run_dir(config.object.name, config.method))
-    return start_run(config, run_dir, obj=obj)
+    obj = load_run_object(config)  # fail on a bad object or size before creating a folder
+    check_run_size(config, obj)
+    path = out or rundir.default_run_dir(config.object.name, config.method)
+    created = _new_root(path)
+    run_dir = rundir.prepare_new(path)
+    with _discard_unsaved(run_dir, created):
+        return start_run(config, run_dir, obj=obj), created
 
 
-def _finish(run: Any, *, quiet: bool, rerun: bool = True) -> None:
+def _verify_run(
+    run_dir: Path, settings: VerifySettings, *, quiet: bool, workers: int | None = None
+) -> None:
+    """Verify the run's grasps not verified yet (`grasp_rl.verify.run_verify`) and print how
+    many hold; a Ctrl-C keeps what is verified and exits 130 (`--resume` goes on)."""
+    from grasp_rl.verify.run_verify import verify_run
+
+    with deferred_interrupt() as flag:
+        report = verify_run(
+            run_dir,
+            settings=settings,
+            workers=workers,
+            progress=not quiet,
+            should_stop=lambda: flag.requested,
+        )
+    print(report.line())
+    if report.interrupted:
+        print(f"verification interrupted, saved; continue with: grasp-rl train --resume {run_dir}")
+        raise typer.Exit(EXIT_INTERRUPTED)
+
+
+def _finish(
+    run: Any,
+    *,
+    quiet: bool,
+    rerun: bool = True,
+    guard: contextlib.AbstractContextManager[None] | None = None,
+    verify: VerifySettings | None = None,
+    verify_workers: int | None = None,
+) -> None:
+    """Run `run` to its end, print the summary, then verify its grasps (`verify`: the
+    settings; None: no verification); `guard` wraps the run (a new run's
+    `_discard_unsaved`)."""
     logger = None
-    if rerun:
-        from grasp_rl.viz.training_log import TrainingLogger
+    with guard or contextlib.nullcontext():
+        if rerun:
+            from grasp_rl.viz.training_log import TrainingLogger
 
-        logger = TrainingLogger.for_run(run)
-        run.on_episode = logger.on_episode
-    try:
-        result = run.run(progress=not quiet)
-    finally:
-        if logger is not None:
-            logger.close()
+            logger = TrainingLogger.for_run(run)
+            run.on_episode = logger.on_episode
+        try:
+            result = run.run(progress=not quiet)
+        finally:
+            if logger is not None:
+                logger.close()
     _print_summary(result.summary, result.run_dir, result.interrupted)
     if logger is not None:
         print(f"rerun log: {logger.path}")
     if result.interrupted:
         raise typer.Exit(EXIT_INTERRUPTED)
+    if verify is not None:
+        _verify_run(result.run_dir, verify, quiet=quiet, workers=verify_workers)
 
 
 METHOD_OPTION = typer.Option(
@@ -107,6 +201,51 @@ METHOD_OPTION = typer.Option(
     "--agent",
     help="Search method (default: cascade, or the config file's). " + method_help(),
 )
+ScaleOption = Annotated[
+    float | None, typer.Option(help="Scale of a mesh file to metres (0.001 for millimetres).")
+]
+MassOption = Annotated[
+    float | None, typer.Option(help="Object mass, kg (default: the built-in's, or by density).")
+]
+DensityOption = Annotated[
+    float | None, typer.Option(help="Object density, kg/m^3 (default 500), instead of --mass.")
+]
+KeepOrientationOption = Annotated[
+    bool,
+    typer.Option(
+        "--keep-orientation", help="Keep a mesh file's orientation, not its most stable rest."
+    ),
+]
+AnySizeOption = Annotated[
+    bool,
+    typer.Option("--any-size", help="Load an object larger than 1 m or smaller than 5 mm."),
+]
+
+
+def object_overrides(
+    name: str | None,
+    *,
+    scale: float | None = None,
+    mass: float | None = None,
+    density: float | None = None,
+    keep_orientation: bool = False,
+    any_size: bool = False,
+) -> dict[str, Any]:
+    """The ``[object]`` settings of the object flags, only those given (a config file's hold
+    otherwise); a mass given drops a density from the file and the other way round."""
+    out: dict[str, Any] = {}
+    for key, value in (("name", name), ("scale", scale), ("mass", mass), ("density", density)):
+        if value is not None:
+            out[key] = value
+    if mass is not None and density is None:
+        out["density"] = None
+    if density is not None and mass is None:
+        out["mass"] = None
+    if keep_orientation:
+        out["keep_orientation"] = True
+    if any_size:
+        out["any_size"] = True
+    return out
 
 
 @app.command()
@@ -114,24 +253,40 @@ def train(
     object_: Annotated[
         str | None, typer.Option("--object", help="Built-in name or mesh file (default: mug).")
     ] = None,
-    episodes: Annotated[int | None, typer.Option(help="Episodes to train (default 3000).")] = None,
+    episodes: Annotated[
+        int | None,
+        typer.Option(help="Most episodes (default 200000; the --budget usually ends a run first)."),
+    ] = None,
     method: Annotated[str | None, METHOD_OPTION] = None,
     budget: Annotated[
         int | None, typer.Option(help="Grasp trials to spend (default: the config's).")
     ] = None,
     stages: Annotated[
-        int | None, typer.Option(help="Cascade stages, coarse to fine (default 2).")
+        int | None, typer.Option(help="Cascade stages, coarse to fine (default 3).")
     ] = None,
     no_cutoff: Annotated[
         bool, typer.Option("--no-cutoff", help="Turn the value cutoff off.")
     ] = False,
     seed: Annotated[int | None, typer.Option(help="Random seed (default 0).")] = None,
+    scale: ScaleOption = None,
+    mass: MassOption = None,
+    density: DensityOption = None,
+    keep_orientation: KeepOrientationOption = False,
+    any_size: AnySizeOption = False,
     out: Annotated[
         Path | None, typer.Option(help="Run folder (default: a new folder under runs/).")
     ] = None,
     config: Annotated[
         Path | None,
         typer.Option("--config", help="TOML file with settings (see config.toml of a run)."),
+    ] = None,
+    init: Annotated[
+        Path | None,
+        typer.Option(
+            "--init",
+            help="--method dqn: start from these weights (a 'grasp-rl pretrain' file or a dqn "
+            "run folder) instead of a random network.",
+        ),
     ] = None,
     resume: Annotated[
         Path | None,
@@ -141,26 +296,52 @@ def train(
     no_rerun: Annotated[
         bool, typer.Option("--no-rerun", help="Do not write the Rerun log DIR/train.rrd.")
     ] = False,
+    no_verify: Annotated[
+        bool,
+        typer.Option("--no-verify", help="Do not verify the grasps found (lift, six-way hold)."),
+    ] = False,
+    # The main job verifies the lift and the six holds only (about 0.4 CPU-s a grasp); the
+    # pose-noise samples double that: `--robust-samples N` or `grasp-rl verify` adds them.
+    robust_samples: RobustSamplesOption = 0,
+    hold_force: HoldForceOption = 1.0,
+    verify_workers: Annotated[
+        int | None,
+        typer.Option(help="Worker processes of the verification (default: one per CPU core)."),
+    ] = None,
 ) -> None:
-    """Learn grasps on an object (default: the learner cascade on the mug).
+    """Learn grasps on an object (default: the learner cascade on the mug), then verify them.
 
     Writes DIR/config.toml, summary.json, curve.csv, grasps.h5 (with the mesh beside it),
-    checkpoint.npz and the Rerun log train.rrd (a resumed run: train-resumed-N.rrd). Ctrl-C
-    saves and stops (exit code 130); --resume DIR continues.
+    checkpoint.npz and the Rerun log train.rrd (a resumed run: train-resumed-N.rrd). At the
+    end every grasp found is verified as 'grasp-rl verify' does (pose noise 2 mm / 2 degrees),
+    on all cores, each result written into grasps.h5 at once; summary.json gets
+    verified_grasps and held_grasps. Ctrl-C saves and stops (exit code 130), in the search or
+    in the verification; --resume DIR continues (grasps verified already are not again).
     """
+    if verify_workers is not None and verify_workers < 1:
+        raise ConfigError(f"--verify-workers must be >= 1, got {verify_workers}")
+    verify = None if no_verify else verify_settings(robust_samples, 2.0, 2.0, 0, hold_force)
     if resume is not None:
         others = {
             "--object": object_,
             "--seed": seed,
             "--out": out,
             "--config": config,
+            "--init": init,
             "--method": method,
             "--budget": budget,
             "--stages": stages,
+            "--scale": scale,
+            "--mass": mass,
+            "--density": density,
         }
         given = [flag for flag, value in others.items() if value is not None]
-        if no_cutoff:
-            given.append("--no-cutoff")
+        switches = {
+            "--no-cutoff": no_cutoff,
+            "--keep-orientation": keep_orientation,
+            "--any-size": any_size,
+        }
+        given += [flag for flag, on in switches.items() if on]
         if given:
             raise RunDirError(
                 f"--resume continues a run with its own settings; drop {', '.join(given)}"
@@ -170,6 +351,9 @@ def train(
         from grasp_rl.training.run import resume_run
 
         run = resume_run(resume, episodes=episodes)
+        if run.done() and verify is not None and _unverified(resume):
+            _verify_run(resume, verify, quiet=quiet, workers=verify_workers)
+            return
         if run.done():
             print(
                 f"{resume} is finished ({run.episodes_done} episodes, "
@@ -178,19 +362,55 @@ def train(
                 file=sys.stderr,
             )
             raise typer.Exit(0)
-        _finish(run, quiet=quiet, rerun=not no_rerun)
+        _finish(run, quiet=quiet, rerun=not no_rerun, verify=verify, verify_workers=verify_workers)
         return
     overrides = method_overrides(method, config, stages=stages, no_cutoff=no_cutoff)
     if budget is not None:
         overrides["budget"] = budget
-    if object_ is not None:
-        overrides["object"] = {"name": object_}
+    overrides["object"] = object_overrides(
+        object_,
+        scale=scale,
+        mass=mass,
+        density=density,
+        keep_orientation=keep_orientation,
+        any_size=any_size,
+    )
     if episodes is not None:
         overrides["episodes"] = episodes
     if seed is not None:
         overrides["seed"] = seed
+    if init is not None:
+        overrides["dqn"] = {"init": str(init.resolve())}
     cfg = resolve_config(config, overrides)
-    _finish(_start(cfg, out), quiet=quiet, rerun=not no_rerun)
+    if init is not None:
+        _check_init(cfg, init)
+    run, created = _start(cfg, out)
+    _finish(
+        run,
+        quiet=quiet,
+        rerun=not no_rerun,
+        guard=_discard_unsaved(run.run_dir, created),
+        verify=verify,
+        verify_workers=verify_workers,
+    )
+
+
+def _check_init(config: TrainConfig, init: Path) -> None:
+    """`--init` goes with a method that reads ``[dqn]``, and its weights must load and fit
+    the run's network (checked before a run folder is made)."""
+    if "dqn" not in registry.get(config.method).sections:
+        raise ConfigError(f"--init goes with --method dqn, not {config.method}")
+    from grasp_rl.training.dqn import check_init
+
+    check_init(config, init)
+
+
+def _unverified(run_dir: Path) -> bool:
+    """Whether the run in `run_dir` holds grasps not verified yet."""
+    from grasp_rl.graspset import load_h5
+    from grasp_rl.verify.run_verify import needs_verifying
+
+    return any(needs_verifying(g) for g in load_h5(run_dir / rundir.GRASPS))
 
 
 @app.command()
@@ -202,6 +422,11 @@ def bench(
     ] = False,
     budget: Annotated[int, typer.Option(help="Grasp trials to spend.")] = 2000,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    scale: ScaleOption = None,
+    mass: MassOption = None,
+    density: DensityOption = None,
+    keep_orientation: KeepOrientationOption = False,
+    any_size: AnySizeOption = False,
     out: Annotated[Path | None, typer.Option(help="Run folder (default: new under runs/).")] = None,
     config: Annotated[Path | None, typer.Option("--config", help="TOML settings file.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
@@ -217,6 +442,15 @@ def bench(
     if budget < 1:
         raise ConfigError(f"--budget must be >= 1 grasp trial, got {budget}")
     overrides = method_overrides(method, config, no_cutoff=no_cutoff)
-    overrides.update(object={"name": object_}, budget=budget, seed=seed, episodes=budget * 50)
+    flags = object_overrides(
+        object_,
+        scale=scale,
+        mass=mass,
+        density=density,
+        keep_orientation=keep_orientation,
+        any_size=any_size,
+    )
+    overrides.update(object=flags, budget=budget, seed=seed, episodes=budget * 50)
     cfg = resolve_config(config, overrides)
-    _finish(_start(cfg, out), quiet=quiet, rerun=not no_rerun)
+    run, created = _start(cfg, out)
+    _finish(run, quiet=quiet, rerun=not no_rerun, guard=_discard_unsaved(run.run_dir, created))

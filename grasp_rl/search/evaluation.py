@@ -95,9 +95,6 @@ class GraspEvaluator:
         the env's masks, its start poses and the baselines share."""
         return self.reaches(cell) if reachable_only else not self.collides(cell)
 
-    def cached(self, cell: Cell) -> Evaluation | None:
-        return self._cache.get(cell)
-
     def evaluate(self, cell: Cell) -> Evaluation:
         """The grasp outcome at `cell` (from the cache when known)."""
         known = self._cache.get(cell)
@@ -219,23 +216,11 @@ class GraspCollector:
         if not evaluation.stable or evaluation.cell in self.known:
             return False
         self.known.add(evaluation.cell)
-        outcome = evaluation.outcome
-        assert outcome is not None  # stable grasps come from physics
-        contacts = outcome.contacts
         self.grasp_set.add(
-            Grasp(
-                transform=self.grid.pose(evaluation.cell),
-                spread=self.grid.spread(evaluation.cell),
-                joint_positions=np.array([outcome.joint_positions[n] for n in JOINT_NAMES]),
-                contacts=Contacts(
-                    positions=np.array([c.position for c in contacts]).reshape(-1, 3),
-                    normals=np.array([c.normal for c in contacts]).reshape(-1, 3),
-                    forces=np.array([c.force for c in contacts], dtype=float),
-                    links=tuple(c.link for c in contacts),
-                ),
-                epsilon=evaluation.epsilon,
-                volume=evaluation.volume,
-                reward=evaluation.reward,
+            grasp_of(
+                evaluation,
+                self.grid.pose(evaluation.cell),
+                self.grid.spread(evaluation.cell),
                 episode=episode,
                 trial=trial,
                 state=evaluation.cell,
@@ -245,3 +230,36 @@ class GraspCollector:
 
     def __len__(self) -> int:
         return len(self.known)
+
+
+def grasp_of(
+    evaluation: Evaluation,
+    transform: np.ndarray,
+    spread: float,
+    *,
+    episode: int,
+    trial: int,
+    state: tuple[int, ...] | None,
+) -> Grasp:
+    """The grasp-set entry of a stable grasp executed at `transform` and `spread` (the lattice
+    and the continuous searches record their grasps alike)."""
+    outcome = evaluation.outcome
+    assert outcome is not None  # stable grasps come from physics
+    contacts = outcome.contacts
+    return Grasp(
+        transform=transform,
+        spread=spread,
+        joint_positions=np.array([outcome.joint_positions[n] for n in JOINT_NAMES]),
+        contacts=Contacts(
+            positions=np.array([c.position for c in contacts]).reshape(-1, 3),
+            normals=np.array([c.normal for c in contacts]).reshape(-1, 3),
+            forces=np.array([c.force for c in contacts], dtype=float),
+            links=tuple(c.link for c in contacts),
+        ),
+        epsilon=evaluation.epsilon,
+        volume=evaluation.volume,
+        reward=evaluation.reward,
+        episode=episode,
+        trial=trial,
+        state=state,
+    )

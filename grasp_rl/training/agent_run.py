@@ -67,7 +67,13 @@ class AgentRun(RunBase):
             grasps=len(self.grasp_set),
             table_entries=self.table_entries,
             outcome=result.outcome,
+            series=self._series(),
         )
+
+    def _series(self) -> dict[str, float]:
+        """The agent's optional ``episode_series()`` (`grasp_rl.agents.protocol`)."""
+        series = getattr(self.agent, "episode_series", None)
+        return dict(series()) if series is not None else {}
 
     def done(self) -> bool:
         if self.episodes_done >= self.config.episodes:

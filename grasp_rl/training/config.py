@@ -6,8 +6,11 @@ import math
 from dataclasses import dataclass, field
 
 from grasp_rl.agents import EpsilonSchedule, TDLambdaConfig
+from grasp_rl.agents.deep.config import DQNConfig
 from grasp_rl.core.errors import ConfigError
 from grasp_rl.env import EnvConfig
+from grasp_rl.search.baselines.annealing import AnnealingConfig
+from grasp_rl.search.baselines.surface import SurfaceConfig
 from grasp_rl.search.grid import GridConfig
 from grasp_rl.search.reward import RewardConfig
 from grasp_rl.training import registry
@@ -25,14 +28,20 @@ class ObjectConfig:
     """Mass in kg; default: the built-in's mass, or from the density."""
     density: float | None = None
     """Density in kg/m^3 (instead of mass)."""
+    keep_orientation: bool = False
+    """Keep a mesh file's orientation instead of turning it onto its most stable rest pose."""
+    any_size: bool = False
+    """Load an object larger than 1 m or smaller than 5 mm (refused otherwise, as a likely
+    unit mistake: grasp_rl.objects.load.check_size)."""
 
 
 @dataclass(frozen=True)
 class CascadeConfig:
     """The learner cascade (``method = "cascade"``, grasp_rl.training.cascade)."""
 
-    stages: int = 2
-    """Stages from coarse to fine; the last one searches on `TrainConfig.grid`."""
+    stages: int = 3
+    """Stages from coarse to fine; the last one searches on `TrainConfig.grid` (3: 4 cm, 2 cm,
+    then the default 1 cm lattice)."""
     position_factor: float = 0.5
     """Position step of a stage over that of the stage before, in (0, 1]."""
     angle_factor: float = 1.0
@@ -80,6 +89,19 @@ class CascadeConfig:
                 raise ConfigError(f"cascade.{name} must be >= 1, got {getattr(self, name)}")
 
 
+DEFAULT_BUDGET = 3500
+"""Grasp trials of `grasp-rl train`: the search takes about two minutes of one core on the mug."""
+
+
+def default_grid() -> GridConfig:
+    """The lattice of `grasp-rl train`: 1 cm, 30°, five spreads (chosen by measurement on the
+    mug and the phone: the most grasps that hold in all six directions per CPU-minute of the
+    candidates; the measurement is in the README)."""
+    return GridConfig(
+        position_step=0.01, angle_step_deg=30.0, spread_levels_deg=(0.0, 45.0, 90.0, 135.0, 180.0)
+    )
+
+
 def default_agent() -> TDLambdaConfig:
     """Hyperparameters that find grasps on the built-ins within the default budget."""
     return TDLambdaConfig(
@@ -95,17 +117,18 @@ class TrainConfig:
     """Everything a run depends on; the same config and seed give the same run."""
 
     object: ObjectConfig = field(default_factory=ObjectConfig)
-    grid: GridConfig = field(default_factory=GridConfig)
+    grid: GridConfig = field(default_factory=default_grid)
     env: EnvConfig = field(default_factory=EnvConfig)
     agent: TDLambdaConfig = field(default_factory=default_agent)
     reward: RewardConfig = field(default_factory=RewardConfig)
     method: str = registry.DEFAULT_METHOD
     """Search method, a name of `grasp_rl.training.registry` (``grasp-rl train --help``
     lists them): ``cascade`` (translation and rotation learners, coarse to fine; see
-    `cascade`), ``td-lambda`` (one learner), ``brute-force`` (every cell in order), ..."""
-    episodes: int = 3000
-    """Episodes to train (td-lambda)."""
-    budget: int | None = None
+    `cascade`), ``td-lambda`` (one learner), ``brute-force`` (every cell in order), and the
+    baselines ``random``, ``surface`` and ``annealing`` (grasp_rl.training.baselines)."""
+    episodes: int = 200_000
+    """Most episodes to run (the budget of grasp trials usually ends a run first)."""
+    budget: int | None = DEFAULT_BUDGET
     """Stop after this many grasp trials (None: no limit; brute force: every cell)."""
     seed: int = 0
     """Seeds the agent's choices and the env's start poses."""
@@ -113,6 +136,12 @@ class TrainConfig:
     """Episodes between checkpoints (and on finish or Ctrl-C)."""
     cascade: CascadeConfig = field(default_factory=CascadeConfig)
     """Settings of the ``cascade`` method (ignored by the others)."""
+    surface: SurfaceConfig = field(default_factory=SurfaceConfig)
+    """Settings of the ``surface`` baseline: stand-off range, spread resolution."""
+    annealing: AnnealingConfig = field(default_factory=AnnealingConfig)
+    """Settings of the ``annealing`` baseline: GraspIt!'s schedule, steps per run, best list."""
+    dqn: DQNConfig = field(default_factory=DQNConfig)
+    """Settings of the ``dqn`` method (deep Q-learner, torch): network, replay, ε, ``init``."""
 
     def __post_init__(self) -> None:
         registry.get(self.method)  # a ConfigError naming the known methods
@@ -129,3 +158,8 @@ class TrainConfig:
             value = getattr(obj, name)
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"object.{name} must be > 0, got {value}")
+        if obj.mass is not None and obj.density is not None:
+            raise ConfigError(
+                "give either a mass or a density (--mass, --density; [object] mass, density), "
+                "not both"
+            )

@@ -5,8 +5,10 @@
   the grasp);
 - `run_episodes` drives any run (`grasp_rl.training.run.Run`) episode by episode until it is
   done, with the progress bar, checkpoints every ``checkpoint_every`` episodes, and a clean
-  stop on Ctrl-C (saved, then returned); every episode's `EpisodeRecord` goes to the run's
-  ``on_episode`` hook (the Rerun log is one).
+  stop on Ctrl-C (saved, then returned) or at the memory limit (`RunBase.check_memory`);
+  every episode's `EpisodeRecord` goes to the run's ``on_episode`` hook (the Rerun log is
+  one). A Ctrl-C before a new run's first episode has ended stops at once (KeyboardInterrupt:
+  there is nothing to save yet, and a first episode may take long to find its start poses).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from grasp_rl.training import rundir
 
 if TYPE_CHECKING:
     from grasp_rl.env import GraspSearchEnv
+    from grasp_rl.search.pose_evaluation import PoseKey, PoseTable
     from grasp_rl.training.run import RunBase, RunResult
 
 
@@ -36,10 +39,12 @@ class EpisodeRecord:
 
     episode: int
     """1-based index over the whole run."""
-    path: tuple[Cell, ...]
-    """The cells the hand visited, from the start cell to the last one."""
-    grid: Grid
-    """The lattice of `path` (a cascade's stages each have their own)."""
+    path: tuple[Cell, ...] | tuple[PoseKey, ...]
+    """The cells the hand visited, from the start cell to the last one (a search in
+    continuous poses: the key of the pose it tried)."""
+    grid: Grid | PoseTable
+    """The lattice of `path` (a cascade's stages each have their own), or the `PoseTable`
+    of a continuous search: either gives ``pose(...)`` and ``spread(...)``."""
     episode_return: float
     new_grasp: bool
     """The grasp at the end was stable and not found before."""
@@ -59,6 +64,9 @@ class EpisodeRecord:
     """0-based stage of the run (a cascade's coarse-to-fine stages; 0 otherwise)."""
     outcome: str = ""
     """How the episode ended: ``grasp``, ``truncated``, ``dead-end``, ..."""
+    series: Mapping[str, float] = field(default_factory=dict)
+    """The agent's own figures of the episode for the log (its ``episode_series()``, e.g. a
+    deep learner's loss); empty for most."""
 
 
 @dataclass
@@ -72,8 +80,9 @@ class EpisodeResult:
     outcome: str = "dead-end"
 
 
-def _cell(observation: np.ndarray) -> Cell:
-    return tuple(int(v) for v in observation[:7])
+def _cell(info: Mapping[str, Any]) -> Cell:
+    """The env's current cell (``info["cell"]``: the observation may be offset or features)."""
+    return tuple(int(v) for v in info["cell"])  # type: ignore[return-value]
 
 
 def agent_episode(
@@ -85,7 +94,7 @@ def agent_episode(
 ) -> EpisodeResult:
     """Reset `env` (with `seed` and `options`) and let `agent` act until the episode ends."""
     obs, info = env.reset(seed=seed, options=dict(options) if options else None)
-    result = EpisodeResult(path=[_cell(obs)])
+    result = EpisodeResult(path=[_cell(info)])
     action = agent.begin_episode(obs, info)
     while action is not None:
         obs, reward, terminated, truncated, info = env.step(action)
@@ -95,7 +104,7 @@ def agent_episode(
             result.new_grasp = bool(info.get("new_grasp", False))
             result.outcome = "grasp"
         else:
-            cell = _cell(obs)
+            cell = _cell(info)
             if cell != result.path[-1]:
                 result.path.append(cell)
             if truncated:
@@ -139,12 +148,13 @@ def run_episodes(run: RunBase, *, progress: bool) -> RunResult:
         dynamic_ncols=True,
     )
     interrupted = False
-    with bar, deferred_interrupt() as stop:
+    with bar, deferred_interrupt(immediate=lambda: run.episodes_done == 0) as stop:
         started = time.perf_counter()
         last_checkpoint = run.episodes_done
         while not run.done():
             before = run.progress_position()
             record = run.run_episode()
+            run.check_memory()
             if run.on_episode is not None:
                 run.on_episode(run, record)
             bar.update(run.progress_position() - before)

@@ -123,3 +123,39 @@ register(
         learns=False,
     )
 )
+register(
+    Method(
+        "dqn",
+        "masked double DQN over features of the hand-object geometry (torch, [deep] extra)",
+        "grasp_rl.training.agent_run:AgentRun",
+        agent="grasp_rl.training.dqn:dqn_agent",
+        sections=("dqn",),
+        uses_cutoff=True,
+    )
+)
+register(
+    Method(
+        "random",
+        "uniformly random reachable cells of the lattice, without replacement (baseline)",
+        "grasp_rl.training.baselines:RandomRun",
+        learns=False,
+    )
+)
+register(
+    Method(
+        "surface",
+        "palm on the normal of a random surface point, continuous poses (baseline)",
+        "grasp_rl.training.baselines:SurfaceRun",
+        sections=("surface",),
+        learns=False,
+    )
+)
+register(
+    Method(
+        "annealing",
+        "GraspIt!'s simulated annealing on the contact energy, continuous poses (baseline)",
+        "grasp_rl.training.baselines:AnnealingRun",
+        sections=("annealing",),
+        learns=False,
+    )
+)

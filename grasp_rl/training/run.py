@@ -9,6 +9,7 @@ command line, the batch workers and scripts get one.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,11 +19,12 @@ from grasp_rl.agents.protocol import TableStats
 from grasp_rl.core.checkpoint import read_checkpoint, write_checkpoint
 from grasp_rl.core.configio import load_toml, save_toml
 from grasp_rl.core.errors import RunDirError
-from grasp_rl.graspset import GraspSet, export_grasp_set, n_distinct
+from grasp_rl.graspset import GraspSet, export_grasp_set, max_radius
+from grasp_rl.graspset.counts import grasp_counts, held_counts
 from grasp_rl.objects import load_object
 from grasp_rl.objects.model import GraspObject
 from grasp_rl.search.evaluation import GraspEvaluator
-from grasp_rl.training import registry, rundir
+from grasp_rl.training import limits, outcomes, registry, rundir
 from grasp_rl.training.config import TrainConfig
 from grasp_rl.training.loop import Curve, EpisodeRecord, run_episodes
 
@@ -66,9 +68,37 @@ class Run(Protocol):
         ...
 
 
+def _counting_outcomes(
+    run_episode: Callable[[Any], EpisodeRecord],
+) -> Callable[[Any], EpisodeRecord]:
+    """`run_episode` that also counts its trial's outcome in ``run.trial_outcomes`` (once,
+    also when one run class's `run_episode` calls another's)."""
+
+    @functools.wraps(run_episode)
+    def counted(run: Any) -> EpisodeRecord:
+        depth = run.__dict__.get("_episode_depth", 0)
+        run._episode_depth = depth + 1
+        try:
+            record = run_episode(run)
+        finally:
+            run._episode_depth = depth
+        if depth == 0 and record.evaluation is not None:
+            run.trial_outcomes[outcomes.outcome_of(record.evaluation)] += 1
+        return record
+
+    return counted
+
+
 def load_run_object(config: TrainConfig) -> GraspObject:
     o = config.object
-    return load_object(o.name, scale=o.scale, mass=o.mass, density=o.density)
+    return load_object(
+        o.name,
+        scale=o.scale,
+        mass=o.mass,
+        density=o.density,
+        keep_orientation=o.keep_orientation,
+        any_size=o.any_size,
+    )
 
 
 class RunBase:
@@ -76,7 +106,9 @@ class RunBase:
 
     A subclass implements `run_episode`, `done`, `_state` / `_load_state` (its checkpoint),
     `_evaluators`, `_grasp_trials`, `tables` and `_counters`, and may override the
-    progress methods. `CHECKPOINT_VERSION` is the version of its checkpoint layout.
+    progress methods. `CHECKPOINT_VERSION` is the version of its checkpoint layout. Its
+    `run_episode` is wrapped to count the trials' outcomes (`__init_subclass__`); the limits
+    of `grasp_rl.training.limits` are checked when it is made and after every episode.
     """
 
     CHECKPOINT_VERSION: ClassVar[int] = 1
@@ -93,11 +125,15 @@ class RunBase:
         self.method = registry.get(config.method)
         self.run_dir = run_dir
         self.obj = obj if obj is not None else load_run_object(config)
+        limits.check_run_size(config, self.obj)
         self.on_episode = on_episode
         self.curve = Curve()
         self.episodes_done = 0
         self.wall_time_s = 0.0
         self.status = "running"
+        self.trial_outcomes = outcomes.empty_counts()
+        """Grasp trials by how they ended (grasp_rl.training.outcomes), from the records."""
+        self.memory_limit_mb = limits.memory_limit_mb()
 
     # -- to implement --------------------------------------------------------------------
     grasp_set: GraspSet
@@ -120,6 +156,11 @@ class RunBase:
     def _counters(self) -> dict[str, Any]:
         return {}
 
+    def _state_space_cells(self) -> int | None:
+        """Cells of the lattice searched (its finest, for a cascade); None for a search in
+        continuous poses."""
+        return self._evaluators()[-1].grid.n_cells()
+
     def _state(self) -> dict[str, Any]:
         raise NotImplementedError
 
@@ -129,6 +170,29 @@ class RunBase:
     # -- the loop ------------------------------------------------------------------------
     def run(self, *, progress: bool = True) -> RunResult:
         return run_episodes(self, progress=progress)
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Every run class's `run_episode` counts how the trial it ends with ended
+        (`trial_outcomes`), so that every method's summary has the counts, whoever drives
+        its episodes (the loop, a test, a script)."""
+        super().__init_subclass__(**kwargs)
+        own = cls.__dict__.get("run_episode")
+        if own is not None:
+            cls.run_episode = _counting_outcomes(own)  # type: ignore[method-assign]
+
+    def check_memory(self) -> None:
+        """After every episode (the loop): stop at the memory limit, saved, with a
+        ResourceLimitError (grasp_rl.training.limits)."""
+        peak = limits.memory_exceeded(self.memory_limit_mb)
+        if peak is not None:
+            self.status = "memory-limit"
+            self.save()
+            raise limits.ResourceLimitError(
+                f"the run stopped after {self.episodes_done} episodes: the process reached "
+                f"{peak:.0f} MB, over its limit of {self.memory_limit_mb:.0f} MB "
+                f"({limits.MEMORY_LIMIT_ENV}); it is saved in {self.run_dir}; use a coarser "
+                "[grid], a smaller budget, or raise the limit"
+            )
 
     def progress_total(self) -> tuple[int, str]:
         """(total, unit) of the progress bar: trials when the run has a budget."""
@@ -159,6 +223,8 @@ class RunBase:
         """The same keys for every method (`SUMMARY_KEYS`), then the method's own."""
         grasps, evaluators, tables = self.grasp_set, self._evaluators(), self.tables()
         eps = [g.epsilon for g in grasps]
+        radius = max_radius(self.obj.mesh, self.obj.com)
+        counts, held = grasp_counts(grasps, radius), held_counts(grasps, radius)
         learners = {name: t._asdict() for name, t in tables.items()}
         out: dict[str, Any] = {
             "object": self.obj.name,
@@ -171,10 +237,16 @@ class RunBase:
             "physics_evaluations": sum(e.physics_evaluations for e in evaluators),
             "prescreen_answers": sum(e.prescreen_answers for e in evaluators),
             "collision_answers": sum(e.collision_answers for e in evaluators),
-            "distinct_grasps": len(grasps),
-            "physically_distinct_grasps": n_distinct(grasps) if len(grasps) else 0,
+            "distinct_grasps": counts.grasps,
+            "physically_distinct_grasps": counts.physically_distinct,
+            "graspit_distinct_grasps": counts.graspit_distinct,
+            "held_all_six": None if held is None else held.as_dict(),
+            "trial_outcomes": {
+                **self.trial_outcomes,
+                "held": None if held is None else held.grasps,
+            },
             "best_epsilon": max(eps) if eps else 0.0,
-            "state_space_cells": evaluators[-1].grid.n_cells(),
+            "state_space_cells": self._state_space_cells(),
             "q_table_entries": sum(t.entries for t in tables.values()),
             "q_table_states": sum(t.states for t in tables.values()),
             "q_table_bytes": sum(t.bytes for t in tables.values()),
@@ -195,6 +267,7 @@ class RunBase:
             "curve": self.curve.arrays(),
             **self._state(),
         }
+        state["trial_outcomes"] = dict(self.trial_outcomes)
         path = self.run_dir / rundir.CHECKPOINT
         write_checkpoint(path, self.config.method, self.CHECKPOINT_VERSION, state)
         rundir.write_summary(self.run_dir, self.summary())
@@ -218,10 +291,18 @@ class RunBase:
                 f"{run_dir / rundir.CHECKPOINT} has layout version {state.get('version')}, "
                 f"this grasp-rl reads {cls.CHECKPOINT_VERSION}"
             )
-        run.episodes_done = int(state["episodes_done"])
-        run.wall_time_s = float(state["wall_time_s"])
-        run.curve = Curve.from_arrays(state["curve"])
-        run._load_state(state)
+        try:
+            run.episodes_done = int(state["episodes_done"])
+            run.wall_time_s = float(state["wall_time_s"])
+            run.curve = Curve.from_arrays(state["curve"])
+            run.trial_outcomes = outcomes.read_counts(state.get("trial_outcomes"))
+            run._load_state(state)
+        except (KeyError, IndexError, TypeError, ValueError) as exc:
+            what = f"no {exc.args[0]!r}" if isinstance(exc, KeyError) else "malformed data"
+            raise RunDirError(
+                f"{run_dir / rundir.CHECKPOINT} is damaged ({what}); start a new run, or "
+                "restore the file from a copy"
+            ) from None
         return run
 
 

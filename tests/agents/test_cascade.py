@@ -267,7 +267,7 @@ def test_each_stage_step_is_the_configured_fraction_of_the_one_before():
     assert [g.position_step for g in grids] == pytest.approx([0.08, 0.02])
     assert {g.angle_step_deg for g in grids} == {90.0}
     with pytest.raises(ConfigError, match="stage 1 of 2"):
-        stage_grids(GridConfig(), CascadeConfig(angle_factor=0.5))  # 180 degrees
+        stage_grids(GridConfig(), CascadeConfig(stages=2, angle_factor=0.5))  # 180 degrees
     with pytest.raises(ConfigError, match="shares"):
         CascadeConfig(stages=2, shares=(0.5, 0.4))
 
@@ -278,9 +278,11 @@ def test_allotments_split_the_budget_cumulatively():
     assert allotments(7, 1) == [7]
 
 
-SMALL = TrainConfig(
+SMALL = TrainConfig(  # two stages on the coarse 2 cm / 90° lattice: quick
     object=ObjectConfig(name="cylinder"),
     method="cascade",
+    grid=GridConfig(),
+    cascade=CascadeConfig(stages=2),
     budget=60,
     episodes=6000,
     seed=2,
@@ -364,7 +366,7 @@ def test_same_seed_same_run_and_resume_continues_it(small_run, tmp_path):
 
 
 def test_stages_around_the_monolithic_learner(tmp_path):
-    config = replace(SMALL, budget=30, cascade=CascadeConfig(split=False))
+    config = replace(SMALL, budget=30, cascade=CascadeConfig(stages=2, split=False))
     run = CascadeRun(config, tmp_path)
     summary = run.run(progress=False).summary
     assert set(summary["learners"]) == {"monolithic"}

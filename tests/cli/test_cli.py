@@ -128,7 +128,7 @@ def test_bad_train_input_is_one_line_and_changes_nothing(tmp_path, run_dir):
     a_file.write_text("x")
     cases = [
         (["train", "--episodes", "0", "--out", str(tmp_path / "a")], "episodes must be >= 1"),
-        (["train", "--agent", "dqn", "--out", str(tmp_path / "b")], "unknown method 'dqn'"),
+        (["train", "--agent", "nope", "--out", str(tmp_path / "b")], "unknown method 'nope'"),
         (["train", "--object", "teapot", "--out", str(tmp_path / "c")], "unknown object"),
         (["train", "--object", "cylinder", "--out", str(a_file / "sub")], "cannot write"),
         (["train", "--config", str(bad_toml), "--out", str(tmp_path / "d")], "alpah"),
@@ -138,7 +138,7 @@ def test_bad_train_input_is_one_line_and_changes_nothing(tmp_path, run_dir):
         ),
         (["train", "--resume", str(tmp_path)], "not a resumable run"),
         (["train", "--object", "cylinder", "--out", str(run_dir)], "already holds a run"),
-        (["bench", "--method", "annealing", "--out", str(tmp_path / "f")], "unknown method 'annealing'"),
+        (["bench", "--method", "dqn-x", "--out", str(tmp_path / "f")], "'dqn-x'"),
     ]
     for args, message in cases:
         assert_user_error(cli(*args), message)

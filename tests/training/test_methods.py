@@ -16,12 +16,23 @@ from typer.testing import CliRunner
 
 from grasp_rl.agents.protocol import Agent, TableStats
 from grasp_rl.cli import app
+from grasp_rl.search.grid import GridConfig
 from grasp_rl.training import registry, rundir
 from grasp_rl.training.config import ObjectConfig, TrainConfig
 from grasp_rl.training.run import RunBase, resume_run, start_run
 
-METHODS = ("cascade", "td-lambda", "brute-force")
+METHODS = registry.names()
+"""Every registered method."""
+
+
+def needs_its_extras(method: str) -> None:
+    if "dqn" in registry.get(method).sections:
+        pytest.importorskip("torch", reason="the dqn method needs torch (the [deep] extra)")
+
+
 TINY = ("--object", "cylinder", "--budget", "6", "--seed", "1", "-q")
+QUICK_GRID = {"grid": {"position_step": 0.02, "angle_step_deg": 90.0}}
+"""A coarse lattice: the paths are under test here, not the search."""
 # What every method's summary holds, whatever else it adds.
 SUMMARY_KEYS = {
     "object", "method", "cutoff", "seed", "status", "episodes", "grasp_trials",
@@ -46,10 +57,20 @@ def test_the_registry_names_the_default_first_and_refuses_unknown_names():
         registry.get("nope")
 
 
+@pytest.fixture
+def quick(tmp_path) -> Path:
+    path = tmp_path / "quick.toml"
+    path.write_text(tomli_w.dumps(QUICK_GRID))
+    return path
+
+
 @pytest.mark.parametrize("method", METHODS)
-def test_train_resume_and_bench_with_every_method(method, tmp_path):
+def test_train_resume_and_bench_with_every_method(method, tmp_path, quick):
+    needs_its_extras(method)
     out = tmp_path / "train"
-    result = run_cli("train", "--method", method, *TINY, "--out", out)
+    result = run_cli(
+        "train", "--method", method, *TINY, "--config", quick, "--no-verify", "--out", out
+    )
     assert result.returncode == 0, result.stderr
     summary = json.loads((out / rundir.SUMMARY).read_text())
     assert SUMMARY_KEYS <= set(summary), SUMMARY_KEYS - set(summary)
@@ -57,7 +78,7 @@ def test_train_resume_and_bench_with_every_method(method, tmp_path):
     assert f"({method})" in result.stdout
     rrd_verify(out / "train.rrd")
     # its budget is spent: a resume says so and changes nothing
-    more = run_cli("train", "--resume", out, "--episodes", "100000", "-q")
+    more = run_cli("train", "--resume", out, "--episodes", "100000", "-q", "--no-verify")
     assert more.returncode == 0 and "is finished" in more.stderr, more.stderr
     bench = run_cli(
         "bench", "--method", method, *TINY[:2], "--budget", "4", "--out", tmp_path / "b"
@@ -73,8 +94,14 @@ def test_train_resume_and_bench_with_every_method(method, tmp_path):
 def test_an_interrupted_run_resumes_to_the_same_result(method, tmp_path):
     """Stopped after a few episodes, saved, resumed: the same grasps and counters as the run
     that never stopped (every method checkpoints through the one loop)."""
+    needs_its_extras(method)
     config = TrainConfig(
-        method=method, object=ObjectConfig("cylinder"), budget=8, episodes=400, seed=1
+        method=method,
+        object=ObjectConfig("cylinder"),
+        grid=GridConfig(**QUICK_GRID["grid"]),
+        budget=8,
+        episodes=400,
+        seed=1,
     )
     (tmp_path / "whole").mkdir()
     whole = start_run(config, tmp_path / "whole")
@@ -87,7 +114,7 @@ def test_an_interrupted_run_resumes_to_the_same_result(method, tmp_path):
     part.save()
     resumed = resume_run(tmp_path / "part")
     again = resumed.run(progress=False).summary
-    drop = {"wall_time_s", "status"}
+    drop = {"wall_time_s", "status", "annealing_cpu_s"}  # timings differ run to run
     assert {k: v for k, v in again.items() if k not in drop} == {
         k: v for k, v in summary.items() if k not in drop
     }
@@ -185,7 +212,9 @@ def test_an_agent_written_against_the_protocol_trains_through_the_registry(tmp_p
         assert isinstance(GreedyFirstAgent(2, 1), Agent)
         out = tmp_path / "run"
         result = CliRunner().invoke(
-            app, ["train", "--method", "greedy-test", *TINY, "--out", str(out), "--no-rerun"]
+            app,
+            ["train", "--method", "greedy-test", *TINY, "--out", str(out), "--no-rerun"]
+            + ["--no-verify"],
         )
         assert result.exit_code == 0, result.output
         summary = json.loads((out / rundir.SUMMARY).read_text())

@@ -13,12 +13,13 @@ import pytest
 
 from grasp_rl.core.configio import load_toml
 from grasp_rl.graspset import load_h5
+from grasp_rl.search.grid import GridConfig
 from grasp_rl.training import rundir
 from grasp_rl.training.agent_run import AgentRun
 from grasp_rl.training.brute_force import BruteForceRun
 from grasp_rl.training.config import TrainConfig
 
-SMALL = TrainConfig(method="td-lambda", episodes=60, seed=3, checkpoint_every=25)
+SMALL = TrainConfig(method="td-lambda", grid=GridConfig(), episodes=60, seed=3, checkpoint_every=25)
 SMALL = replace(SMALL, object=replace(SMALL.object, name="cylinder"))
 
 
