@@ -260,7 +260,11 @@ def test_one_ctrl_c_stops_a_long_decomposition_at_once(tmp_path):
     assert _coacd_children(str(scratch))  # CoACD runs in its own process
     sent = time.monotonic()
     child.send_signal(signal.SIGINT)
-    stdout, rest = child.communicate(timeout=30)
+    try:
+        stdout, rest = child.communicate(timeout=60)
+    finally:
+        if child.poll() is None:
+            child.kill()
     took = time.monotonic() - sent
     assert child.returncode == 130 and took < 3.0, (child.returncode, took, rest)
     lines = [line for line in rest.splitlines() if line.strip()]
