@@ -32,7 +32,7 @@ from grasp_rl.batch import (
 from grasp_rl.batch.worker import TMP_PREFIX, remove_stale_task_dirs
 from grasp_rl.cli import app, main
 from grasp_rl.graspset import load_h5
-from grasp_rl.training import rundir
+from grasp_rl.training import registry, rundir
 from grasp_rl.training.config import ObjectConfig, TrainConfig
 from grasp_rl.training.run import start_run
 
@@ -292,8 +292,10 @@ def test_folders_of_killed_tasks_are_removed_and_live_ones_kept(tmp_path):
     assert not dead.exists() and live.is_dir() and other.is_dir()
 
 
-@pytest.mark.parametrize("method", ["cascade", "td-lambda", "brute-force"])
+@pytest.mark.parametrize("method", registry.names())
 def test_every_method_runs_as_a_batch_task(local_ray, method, tmp_path):
+    if "dqn" in registry.get(method).sections:
+        pytest.importorskip("torch", reason="the dqn method needs torch (the [deep] extra)")
     out = tmp_path / method
     result = batch("cylinder", "--method", method, "--budget", "4", "--out", str(out))
     assert result.exit_code == 0, result.output
