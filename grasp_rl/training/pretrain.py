@@ -8,7 +8,8 @@ relative to each object's frame and size (`grasp_rl.search.features`), which is 
 what is learned on one object mean something on another.
 
 The result is a weights file (`grasp_rl.agents.deep.weights`) with what it was trained on
-in its ``meta``. Ctrl-C stops after the episode in progress and still writes the weights.
+in its ``meta``. Ctrl-C stops after the episode in progress and still writes the weights
+(before the first episode has ended it stops at once: there is nothing to write yet).
 """
 
 from __future__ import annotations
@@ -82,7 +83,7 @@ def pretrain(
     bar = tqdm(total=total, unit="trial" if budget else "ep", disable=not progress)
     started = time.perf_counter()
     interrupted = False
-    with bar, deferred_interrupt() as stop:
+    with bar, deferred_interrupt(immediate=lambda: sum(episodes) == 0) as stop:
         while not interrupted and not all(done(i) for i in range(len(envs))):
             for i, (env, agent) in enumerate(zip(envs, agents, strict=True)):
                 if done(i):
