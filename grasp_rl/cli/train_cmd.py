@@ -290,7 +290,9 @@ def train(
     ] = None,
     resume: Annotated[
         Path | None,
-        typer.Option(help="Continue the run in this folder (optionally with --episodes)."),
+        typer.Option(
+            help="Continue the run in this folder (optionally to a larger --budget or --episodes)."
+        ),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
     no_rerun: Annotated[
@@ -329,7 +331,6 @@ def train(
             "--config": config,
             "--init": init,
             "--method": method,
-            "--budget": budget,
             "--stages": stages,
             "--scale": scale,
             "--mass": mass,
@@ -348,17 +349,19 @@ def train(
             )
         if episodes is not None and episodes < 1:
             raise ConfigError(f"episodes must be >= 1, got {episodes}")
+        if budget is not None and budget < 1:
+            raise ConfigError(f"--budget must be >= 1 grasp trial, got {budget}")
         from grasp_rl.training.run import resume_run
 
-        run = resume_run(resume, episodes=episodes)
+        run = resume_run(resume, episodes=episodes, budget=budget)
         if run.done() and verify is not None and _unverified(resume):
             _verify_run(resume, verify, quiet=quiet, workers=verify_workers)
             return
         if run.done():
             print(
                 f"{resume} is finished ({run.episodes_done} episodes, "
-                f"{run.summary()['grasp_trials']} grasp trials); pass --episodes N with a larger "
-                "total to continue",
+                f"{run.summary()['grasp_trials']} grasp trials); pass --budget N (grasp trials) "
+                "or --episodes N with a larger total to continue",
                 file=sys.stderr,
             )
             raise typer.Exit(0)

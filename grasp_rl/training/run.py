@@ -62,9 +62,15 @@ class Run(Protocol):
 
     @classmethod
     def resume(
-        cls, run_dir: Path, *, episodes: int | None = None, on_episode: EpisodeHook | None = None
+        cls,
+        run_dir: Path,
+        *,
+        episodes: int | None = None,
+        budget: int | None = None,
+        on_episode: EpisodeHook | None = None,
     ) -> Run:
-        """Continue the run in `run_dir` (optionally to a new total of `episodes`)."""
+        """Continue the run in `run_dir` (optionally to a new total of `episodes` or of grasp
+        trials, `budget`)."""
         ...
 
 
@@ -278,10 +284,12 @@ class RunBase:
         run_dir: Path,
         *,
         episodes: int | None = None,
+        budget: int | None = None,
         on_episode: EpisodeHook | None = None,
     ) -> RunBase:
-        """Continue the run in `run_dir` (optionally to a new total of `episodes`)."""
-        config, state = open_run(run_dir, episodes)
+        """Continue the run in `run_dir` (optionally to a new total of `episodes` or of grasp
+        trials, `budget`)."""
+        config, state = open_run(run_dir, episodes, budget)
         if registry.get(config.method).run_class() is not cls:
             mine = "/".join(m for m in registry.names() if registry.get(m).run_class() is cls)
             raise RunDirError(f"{run_dir} is a {config.method} run, not a {mine} run")
@@ -306,13 +314,17 @@ class RunBase:
         return run
 
 
-def open_run(run_dir: Path, episodes: int | None = None) -> tuple[TrainConfig, dict[str, Any]]:
-    """The configuration (optionally with a new total of `episodes`) and the checkpoint state
-    of the run in `run_dir`; a RunDirError when it is not one."""
+def open_run(
+    run_dir: Path, episodes: int | None = None, budget: int | None = None
+) -> tuple[TrainConfig, dict[str, Any]]:
+    """The configuration (optionally with a new total of `episodes` or `budget`) and the
+    checkpoint state of the run in `run_dir`; a RunDirError when it is not one."""
     rundir.require_run(run_dir)
     config = load_toml(TrainConfig, run_dir / rundir.CONFIG)
     if episodes is not None:
         config = dataclasses.replace(config, episodes=episodes)
+    if budget is not None:
+        config = dataclasses.replace(config, budget=budget)
     state = read_checkpoint(run_dir / rundir.CHECKPOINT, config.method)
     return config, state
 
@@ -330,10 +342,15 @@ def start_run(
 
 
 def resume_run(
-    run_dir: Path, *, episodes: int | None = None, on_episode: EpisodeHook | None = None
+    run_dir: Path,
+    *,
+    episodes: int | None = None,
+    budget: int | None = None,
+    on_episode: EpisodeHook | None = None,
 ) -> RunBase:
-    """Reopen the run in `run_dir` with the run class of the method its config names."""
+    """Reopen the run in `run_dir` with the run class of the method its config names
+    (optionally to a new total of `episodes` or of grasp trials, `budget`)."""
     rundir.require_run(run_dir)
     method = load_toml(TrainConfig, run_dir / rundir.CONFIG).method
     cls = registry.get(method).run_class()
-    return cls.resume(run_dir, episodes=episodes, on_episode=on_episode)
+    return cls.resume(run_dir, episodes=episodes, budget=budget, on_episode=on_episode)

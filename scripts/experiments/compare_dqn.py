@@ -108,11 +108,11 @@ def search(
     seed: int,
     budget: int,
     evals: list[int],
-    *,
     init: Path | None,
     verify_workers: int | None,
 ) -> dict[str, Any]:
-    """One bench run (and its verification); its result row (cached in result.json)."""
+    """One bench run (from the weights `init`, if given) and its verification (with
+    `verify_workers` processes; None: none); its result row (cached in result.json)."""
     label = "dqn-init" if init is not None else method
     run_dir = root / f"{obj}-{label}-s{seed}"
     result_file = run_dir / RESULT
@@ -222,18 +222,14 @@ def main() -> None:
     for seed in args.seeds:
         for obj in args.objects:
             for method in args.methods:
-                rows.append(
-                    search(args.out, obj, method, seed, budgets[method], evals, init=None,
-                           verify_workers=workers)
-                )  # fmt: skip
+                budget = budgets[method]
+                rows.append(search(args.out, obj, method, seed, budget, evals, None, workers))
         if args.pretrain:
             weights, record = pretrain(args.out, args.pretrain, seed, args.pretrain_budget)
             pretrained.append(record)
             for obj in args.objects:
-                rows.append(
-                    search(args.out, obj, "dqn", seed, budgets["dqn"], evals, init=weights,
-                           verify_workers=workers)
-                )  # fmt: skip
+                budget = budgets["dqn"]
+                rows.append(search(args.out, obj, "dqn", seed, budget, evals, weights, workers))
     print(table(rows, evals))
     for record in pretrained:
         print(f"pretrain seed {record['seed']}: {record['cpu_s']:.1f} s CPU")

@@ -80,6 +80,11 @@ def test_train_resume_and_bench_with_every_method(method, tmp_path, quick):
     # its budget is spent: a resume says so and changes nothing
     more = run_cli("train", "--resume", out, "--episodes", "100000", "-q", "--no-verify")
     assert more.returncode == 0 and "is finished" in more.stderr, more.stderr
+    # a larger budget goes on in the same folder, with a log of its own
+    more = run_cli("train", "--resume", out, "--budget", "9", "-q", "--no-verify")
+    assert more.returncode == 0, more.stderr
+    assert json.loads((out / rundir.SUMMARY).read_text())["grasp_trials"] == 9
+    rrd_verify(out / "train-resumed-1.rrd")
     bench = run_cli(
         "bench", "--method", method, *TINY[:2], "--budget", "4", "--out", tmp_path / "b"
     )
