@@ -1,19 +1,16 @@
 """The deep Q-learner (``--method dqn``): a chain whose optimum is known, masks, seeds,
-checkpoints, weights files (``weights_only``), transfer with ``--init``, the Rerun series,
-and the one-line message without torch."""
+checkpoints, weights files (``weights_only``), transfer with ``--init``, the Rerun series.
+(Without torch: tests/agents/test_deep_optional.py.)"""
 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 import tomli_w
-from conftest import assert_one_line_error
 
 from grasp_rl.agents.deep import DQNConfig
 from grasp_rl.agents.schedules import EpsilonSchedule
@@ -327,34 +324,3 @@ def test_a_weights_file_round_trips_exactly(tmp_path):
     back = load_weights(tmp_path / "w.pt")
     assert back.meta == weights.meta and back.actions == weights.actions
     assert all(np.array_equal(back.network[k], weights.network[k]) for k in weights.network)
-
-
-# -- without torch ------------------------------------------------------------------------
-def test_without_torch_the_method_says_how_to_install_it(tmp_path):
-    cfg = coarse_toml(tmp_path / "c.toml")
-    out = tmp_path / "run"
-    code = (
-        "import sys, importlib.abc\n"
-        "class NoTorch(importlib.abc.MetaPathFinder):  # as if torch were not installed\n"
-        "    def find_spec(self, name, path, target=None):\n"
-        "        if name.split('.')[0] == 'torch':\n"
-        "            raise ModuleNotFoundError(f'No module named {{name!r}}')\n"
-        "sys.meta_path.insert(0, NoTorch())\n"
-        "import grasp_rl, grasp_rl.training.config as c\n"
-        "assert c.TrainConfig(method='dqn').dqn.hidden\n"  # the config still loads
-        "from grasp_rl.cli import main\n"
-        "sys.argv = ['grasp-rl', 'train', '--method', {method!r}, '--object', 'cylinder',"
-        f" '--budget', '2', '--config', {str(cfg)!r}, '--out', {str(out)!r}, '-q',"
-        " '--no-rerun', '--no-verify']\n"
-        "main()\n"
-    )
-    result = subprocess.run(
-        [sys.executable, "-c", code.format(method="dqn")], capture_output=True, text=True
-    )
-    assert_one_line_error(result, 'pip install -e ".[deep]"')
-    assert not out.exists()
-    result = subprocess.run(  # every other method still runs
-        [sys.executable, "-c", code.format(method="td-lambda")], capture_output=True, text=True
-    )
-    assert result.returncode == 0, result.stderr
-    assert json.loads((out / rundir.SUMMARY).read_text())["method"] == "td-lambda"
