@@ -85,7 +85,7 @@ from grasp_rl.agents.cascade_states import (
 )
 from grasp_rl.agents.config import TDLambdaConfig
 from grasp_rl.agents.protocol import CutoffEvent, TableStats
-from grasp_rl.agents.td_lambda import TDLambdaAgent
+from grasp_rl.agents.td_lambda import EpisodeContext, TDLambdaAgent
 from grasp_rl.search.grid import Cell
 
 __all__ = [
@@ -137,6 +137,16 @@ class CascadeEpisode:
     episode_return: float = 0.0
 
 
+@dataclass(frozen=True)
+class SuspendedEpisode:
+    """A cascade episode set aside at its grasp (`CascadeAgent.suspend_episode`)."""
+
+    steps: Generator[int, Any, None]
+    episode: CascadeEpisode
+    translation: EpisodeContext
+    rotation: EpisodeContext
+
+
 class _Learner:
     """One TD(λ) learner: its actions, its state encoding and its long-step limit."""
 
@@ -159,13 +169,40 @@ class _Learner:
             return translation_state(world.grid, cell)
         return rotation_state(world.grid, cell)
 
-    def mask(self, world: SearchWorld, cell: Cell) -> np.ndarray:
-        """(len(moves) + 1,) int8: the world's mask of this learner's moves, done always."""
-        full = world.mask(cell)
-        out = np.ones(self.done + 1, dtype=np.int8)
-        for a, index in enumerate(self.env_indices(world)):
-            out[a] = 0 if index is None else full[index]
-        return out
+    def mask(self, world: SearchWorld, cell: Cell) -> _LearnerMask:
+        """(len(moves) + 1,): the world's mask of this learner's moves, done always; each
+        entry read from the world when the learner's choice needs it."""
+        return _LearnerMask(world, cell, self.env_indices(world))
+
+
+class _LearnerMask:
+    """A learner's view of the world's mask at one cell, read entry by entry."""
+
+    __slots__ = ("_cell", "_indices", "_world")
+
+    def __init__(self, world: SearchWorld, cell: Cell, indices: list[int | None]) -> None:
+        self._world, self._cell, self._indices = world, cell, indices
+
+    def __len__(self) -> int:
+        return len(self._indices) + 1
+
+    def __getitem__(self, a: int) -> int:
+        if a == len(self._indices):
+            return 1  # done
+        index = self._indices[a]
+        return 0 if index is None else int(world_allows(self._world, self._cell, index))
+
+    def __array__(self, dtype: Any = None, copy: bool | None = None) -> np.ndarray:
+        out = np.array([self[a] for a in range(len(self))], dtype=np.int8)
+        return out if dtype is None else out.astype(dtype)
+
+
+def world_allows(world: SearchWorld, cell: Cell, index: int) -> bool:
+    """Entry `index` of the world's mask at `cell` (worked out alone where the world can)."""
+    allowed = getattr(world, "allowed_action", None)
+    if allowed is not None:
+        return bool(allowed(cell, index))
+    return bool(world.mask(cell)[index])
 
 
 @contextlib.contextmanager
@@ -288,6 +325,29 @@ class CascadeAgent:
         if self._steps is not None:
             self._steps.close()  # runs the episode's bookkeeping (GeneratorExit)
             self._steps = None
+
+    def suspend_episode(self) -> SuspendedEpisode:
+        """Set the running episode aside at its grasp (the action just returned), so that
+        others can run while its outcome is computed elsewhere; `resume_episode` continues
+        it, and the next `step` gives it the grasp's result."""
+        if self._steps is None or self.last_episode is None:
+            raise RuntimeError("suspend_episode() outside an episode")
+        token = SuspendedEpisode(
+            self._steps,
+            self.last_episode,
+            self.translation.detach_episode(),
+            self.rotation.detach_episode(),
+        )
+        self._steps = None
+        return token
+
+    def resume_episode(self, token: SuspendedEpisode) -> None:
+        """Continue an episode set aside by `suspend_episode` (none may be running)."""
+        if self._steps is not None:
+            raise RuntimeError("resume_episode() during an episode: end it first")
+        self.translation.attach_episode(token.translation)
+        self.rotation.attach_episode(token.rotation)
+        self._steps, self.last_episode = token.steps, token.episode
 
     def _advance(self, result: Any) -> int | None:
         assert self._steps is not None
@@ -424,9 +484,8 @@ class CascadeAgent:
             c = todo.pop()
             if not self.rotation.table.is_removed(rotation.encode(world, c), rotation.done):
                 return
-            allowed = world.mask(c)
             for name, index in zip(rotation.moves, indices, strict=True):
-                if index is None or not allowed[index]:
+                if index is None or not world_allows(world, c, index):
                     continue
                 n = world.grid.move(c, name)
                 if n is not None and n not in seen and translation_state(world.grid, n) == state:

@@ -38,7 +38,9 @@ class SearchWorld(Protocol):
     """The current cell."""
 
     def mask(self, cell: Cell) -> np.ndarray:
-        """(len(actions),) 1 where the action is allowed in `cell`."""
+        """(len(actions),) 1 where the action is allowed in `cell`. A world may also offer
+        ``allowed_action(cell, index) -> bool``, one entry worked out alone: the cascade
+        then reads the masks only as far as its choices need."""
         ...
 
     def step(self, action: int) -> tuple[Any, float, bool, bool, dict[str, Any]]: ...

@@ -1,10 +1,12 @@
 """A dynamically built Q-table: a state enters when it is first visited.
 
-Each state holds values only for the actions that were available when it was visited, in
-two small numpy arrays (action ids, ascending, and their values). An action can be
-*removed* from a state for good (the value cutoff does this): its value is dropped and the
-state remembers the removal, so a later `ensure` with a mask that lists the action as
-available does not bring it back. States are never dropped, so neither are removals.
+Each state holds values only for some actions, in two small numpy arrays (action ids,
+ascending, and their values); any other action of the state has the initial value. The
+TD(λ) agent stores an action when it first takes it (`touch`), so the table holds what was
+tried, not every move the mask offered; `ensure` stores every action a mask offers. An
+action can be *removed* from a state for good (the value cutoff does this): its value is
+dropped and the state remembers the removal, so neither `touch` nor `ensure` brings it
+back. States are never dropped, so neither are removals.
 
 Actions are ints in ``range(n_actions)``; masks are bool/int arrays of shape (n_actions,),
 true where the environment offers the action. States are any hashable keys; checkpoints
@@ -144,6 +146,40 @@ class QTable:
             self._entries += added.size
             self._row_bytes += row.nbytes()
 
+    def enter(self, state: Hashable) -> None:
+        """Enter `state` with no values yet (`touch` adds them as actions are taken)."""
+        if state not in self._rows:
+            row = _Row(np.zeros(0, dtype=self._dtype), np.zeros(0))
+            self._rows[state] = row
+            self._row_bytes += _key_nbytes(state) + row.nbytes()
+
+    def touch(self, state: Hashable, action: int) -> None:
+        """Store (state, action) at the initial value if it is not stored (nor removed);
+        the state is entered if need be."""
+        self.enter(state)
+        row = self._rows[state]
+        action = self._check_action(action)
+        if row.removed >> action & 1 or self._find(row, action) is not None:
+            return
+        self._row_bytes -= row.nbytes()
+        i = int(np.searchsorted(row.actions, action))
+        row.actions = np.insert(row.actions, i, action).astype(self._dtype)
+        row.values = np.insert(row.values, i, self.initial_value)
+        self._entries += 1
+        self._row_bytes += row.nbytes()
+
+    def value_row(self, state: Hashable) -> tuple[np.ndarray, np.ndarray]:
+        """((n_actions,) values, (n_actions,) removed flags) of `state`: the stored value, or
+        the initial one for an action not stored (and for a state not entered)."""
+        values = np.full(self.n_actions, self.initial_value)
+        removed = np.zeros(self.n_actions, dtype=bool)
+        row = self._rows.get(state)
+        if row is not None:
+            values[row.actions] = row.values
+            for a in _bits(row.removed):
+                removed[a] = True
+        return values, removed
+
     def remove(self, state: Hashable, action: int) -> None:
         """Remove `action` from `state` for good (KeyError if the state is unknown)."""
         row = self._rows[state]
@@ -198,16 +234,13 @@ class QTable:
     def selectable(self, state: Hashable, mask: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """(actions (k,), values (k,)) that can be chosen now: offered by `mask`, not removed.
 
-        For a state not in the table these are the offered actions at the initial value;
-        the table is not changed (use `ensure` to enter the state).
+        Offered actions not stored (or of a state not in the table) have the initial value;
+        the table is not changed.
         """
         avail = self.mask(mask)
-        row = self._rows.get(state)
-        if row is None:
-            actions = np.flatnonzero(avail)
-            return actions, np.full(actions.shape, self.initial_value)
-        chosen = avail[row.actions]
-        return row.actions[chosen].astype(np.int64), row.values[chosen]
+        values, removed = self.value_row(state)
+        actions = np.flatnonzero(avail & ~removed)
+        return actions, values[actions]
 
     def _check_action(self, action: int) -> int:
         a = int(action)

@@ -15,7 +15,7 @@ import numpy as np
 
 from grasp_rl.agents.config import TDLambdaConfig
 from grasp_rl.agents.protocol import CutoffEvent, TableStats
-from grasp_rl.agents.td_lambda import TDLambdaAgent
+from grasp_rl.agents.td_lambda import EpisodeContext, TDLambdaAgent
 
 
 def cell_of(info: Mapping[str, Any]) -> tuple[int, ...]:
@@ -67,6 +67,13 @@ class TabularAgent:
     def end_episode(self) -> None:
         if self.learner.in_episode:
             self.learner.end_episode()
+
+    def suspend_episode(self) -> EpisodeContext:
+        """Set the episode aside at its grasp (see `CascadeAgent.suspend_episode`)."""
+        return self.learner.detach_episode()
+
+    def resume_episode(self, token: EpisodeContext) -> None:
+        self.learner.attach_episode(token)
 
     @property
     def exploration(self) -> float:

@@ -29,7 +29,10 @@ Episodes: `begin_episode(s, mask)` returns the first action; `step(r, s', mask',
 learns from the transition and returns the next action, or None when the episode is over
 for the agent: `terminal` was true, or s' has no selectable action (a dead end:
 `dead_end` is then true and s' was valued 0, as a terminal state). After a truncated
-episode call `end_episode()` (or just `begin_episode` again). `greedy_action` is a query
+episode call `end_episode()` (or just `begin_episode` again). A mask is an array or a lazy
+mask (indexable, with a length: the env's `LazyMask`), read in order of preference only as
+far as the choice needs (`grasp_rl.agents.policy`); an action enters the table when it is
+first taken (`QTable.touch`). `greedy_action` is a query
 for evaluation: it changes nothing, breaks ties toward the lowest action and raises
 `NoActionAvailable` when nothing is selectable.
 """
@@ -46,12 +49,24 @@ import numpy.typing as npt
 from grasp_rl.agents.config import TDLambdaConfig
 from grasp_rl.agents.cutoff import ValueCutoff
 from grasp_rl.agents.exceptions import NoActionAvailable
-from grasp_rl.agents.policy import epsilon_greedy_index, greedy_index
+from grasp_rl.agents.policy import draw, explore_order, first_allowed, greedy_index, greedy_order
 from grasp_rl.agents.protocol import CutoffEvent
 from grasp_rl.agents.qtable import QTable
 from grasp_rl.agents.serialize import decode_keys, decode_pairs, encode_keys, encode_pairs
 from grasp_rl.agents.traces import EligibilityTraces
 from grasp_rl.core.checkpoint import restore_rng
+
+
+@dataclass(frozen=True)
+class EpisodeContext:
+    """An episode set aside (`TDLambdaAgent.detach_episode`)."""
+
+    traces: EligibilityTraces
+    state: Hashable | None
+    action: int | None
+    pending: dict[tuple[Hashable, int], float]
+    epsilon: float
+    dead_end: bool
 
 
 @dataclass
@@ -65,7 +80,7 @@ class AgentCounters:
     updates: int = 0
     """Value increments applied to (state, action) pairs."""
     nongreedy: int = 0
-    """Actions taken that were not greedy (exploration or forced)."""
+    """Actions taken from the ε-branch or forced (Watkins: those that were not greedy)."""
     cutoffs: int = 0
     """Grasp pairs removed by the value cutoff."""
     cutoffs_positive: int = 0
@@ -131,7 +146,8 @@ class TDLambdaAgent:
         """
         if self.in_episode:
             self.end_episode()
-        self.table.ensure(state, mask)
+        mask = self._checked(mask)
+        self.table.enter(state)
         self._epsilon = self.config.epsilon(self.counters.episodes)
         self.counters.episodes += 1
         self.dead_end = False
@@ -163,11 +179,17 @@ class TDLambdaAgent:
         if not terminal:
             if next_state is None or next_mask is None:
                 raise ValueError("a non-terminal step needs next_state and next_mask")
-            next_mask = self.table.mask(next_mask)  # checked before anything changes
+            next_mask = self._checked(next_mask)  # before anything changes
         s, a, r = self._state, self._action, float(reward)
-        q_sa = self.table.get(s, a)
         self.counters.steps += 1
         self.last_cutoff = None
+        if not self.table.has(s, a):
+            # Removed while this episode was set aside (`detach_episode`): another episode
+            # tried the same grasp and its outcome came first. The cutoff has spoken; the
+            # moves before learn nothing more from the same reward.
+            self.end_episode()
+            return None
+        q_sa = self.table.get(s, a)
         removed = self._cutoff is not None and a in self.grasp_actions
         removed = removed and not self._cutoff.keeps(q_sa, r)
         if removed:
@@ -178,7 +200,7 @@ class TDLambdaAgent:
 
         a_next, greedy_next, target = None, True, r
         if not terminal:
-            self.table.ensure(next_state, next_mask)
+            self.table.enter(next_state)
             try:
                 a_next, greedy_next, (q_next, q_max) = self._choose(next_state, next_mask, action)
             except NoActionAvailable:
@@ -212,6 +234,31 @@ class TDLambdaAgent:
         self.traces.clear()
         self._state = self._action = None
 
+    def detach_episode(self) -> EpisodeContext:
+        """Set the running episode aside (its traces, current pair and pending increments)
+        and leave the agent between episodes, free to begin another; `attach_episode`
+        brings it back, e.g. when the outcome of its grasp arrives from a worker process."""
+        context = EpisodeContext(
+            self.traces, self._state, self._action, self._pending, self._epsilon, self.dead_end
+        )
+        self.traces = EligibilityTraces(self.config.traces, self.config.min_trace)
+        self._state = self._action = None
+        self._pending = {}
+        return context
+
+    def attach_episode(self, context: EpisodeContext) -> None:
+        """Continue an episode set aside by `detach_episode` (the agent must be between
+        episodes). Pairs the value cutoff removed meanwhile lose their traces."""
+        if self.in_episode:
+            raise RuntimeError("attach_episode() during an episode: end or detach it first")
+        traces = context.traces
+        for s, a in [pair for pair, _ in traces.items() if not self.table.has(*pair)]:
+            traces.drop(s, a)
+        self.traces = traces
+        self._state, self._action = context.state, context.action
+        self._pending = context.pending
+        self._epsilon, self.dead_end = context.epsilon, context.dead_end
+
     def greedy_action(self, state: Hashable, mask: npt.ArrayLike) -> int:
         """The greedy action in `state` (lowest on ties); NoActionAvailable if none."""
         actions, values = self.table.selectable(state, mask)
@@ -226,23 +273,45 @@ class TDLambdaAgent:
         self.traces.drop(state, action)
         self._pending.pop((state, int(action)), None)
 
+    def _checked(self, mask: Any) -> Any:
+        """A mask array checked and converted, or a lazy mask (indexable, with a length)."""
+        if isinstance(mask, np.ndarray | list | tuple):
+            return self.table.mask(mask)
+        if len(mask) != self.n_actions:
+            raise ValueError(f"action mask must have {self.n_actions} entries, got {len(mask)}")
+        return mask
+
     def _choose(
-        self, state: Hashable, mask: npt.ArrayLike, forced: int | None
+        self, state: Hashable, mask: Any, forced: int | None
     ) -> tuple[int, bool, tuple[float, float]]:
-        """(action, whether greedy, (its value, the largest selectable value))."""
-        actions, values = self.table.selectable(state, mask)
-        if actions.size == 0:
-            raise NoActionAvailable(state)
+        """(action, whether greedy, (its value, the largest selectable value)); the action
+        is stored in the table (`QTable.touch`). See `grasp_rl.agents.policy` for the rule;
+        `mask` is read in order of preference, only as far as needed."""
+        values, removed = self.table.value_row(state)
+
+        def allowed(a: int) -> bool:
+            return not removed[a] and bool(mask[a])
+
         if forced is None:
-            i = epsilon_greedy_index(values, self._epsilon, self._rng)
+            explore, keys = draw(self.n_actions, self._epsilon, self._rng)
+            greedy = greedy_order(values, keys)
+            a = first_allowed(explore_order(keys) if explore else greedy, allowed)
+            if a is None:
+                raise NoActionAvailable(state)
         else:
-            hits = np.flatnonzero(actions == forced)
-            if hits.size == 0:
+            if not 0 <= forced < self.n_actions or not allowed(int(forced)):
                 raise ValueError(f"forced action {forced} is not selectable in {state!r}")
-            i = int(hits[0])
-        q, q_max = float(values[i]), float(values.max())
-        self.counters.nongreedy += q != q_max
-        return int(actions[i]), q == q_max, (q, q_max)
+            a, explore = int(forced), True
+            greedy = greedy_order(values, np.zeros(self.n_actions))
+        q = q_max = float(values[a])
+        if explore and self.config.algorithm == "watkins":  # its target needs the greedy value
+            best = first_allowed(greedy, allowed)
+            q_max = float(values[best]) if best is not None else q
+            self.counters.nongreedy += q != q_max
+        else:  # SARSA bootstraps on the action taken: no need to read more of the mask
+            self.counters.nongreedy += explore
+        self.table.touch(state, a)
+        return a, q == q_max, (q, q_max)
 
     def _propagate(self, step: float) -> None:
         # step = α·δ; a zero TD error changes nothing, so skip the loop.

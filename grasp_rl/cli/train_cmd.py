@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import shutil
 import sys
 from collections.abc import Iterator
@@ -18,6 +19,7 @@ from grasp_rl.cli.verify_cmd import (
     verify_settings,
 )
 from grasp_rl.core.configio import from_dict, load_toml, merge, to_dict
+from grasp_rl.core.cores import available_cores
 from grasp_rl.core.errors import ConfigError, RunDirError
 from grasp_rl.core.interrupt import EXIT_INTERRUPTED, deferred_interrupt
 from grasp_rl.training import registry, rundir
@@ -268,6 +270,14 @@ def train(
         bool, typer.Option("--no-cutoff", help="Turn the value cutoff off.")
     ] = False,
     seed: Annotated[int | None, typer.Option(help="Random seed (default 0).")] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            help="Processes that simulate grasps while the search goes on (the cascade; "
+            "default: one per CPU core; 1: none). A run is reproducible for the same seed and "
+            "worker count."
+        ),
+    ] = None,
     scale: ScaleOption = None,
     mass: MassOption = None,
     density: DensityOption = None,
@@ -322,6 +332,8 @@ def train(
     """
     if verify_workers is not None and verify_workers < 1:
         raise ConfigError(f"--verify-workers must be >= 1, got {verify_workers}")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {workers}")
     verify = None if no_verify else verify_settings(robust_samples, 2.0, 2.0, 0, hold_force)
     if resume is not None:
         others = {
@@ -353,7 +365,7 @@ def train(
             raise ConfigError(f"--budget must be >= 1 grasp trial, got {budget}")
         from grasp_rl.training.run import resume_run
 
-        run = resume_run(resume, episodes=episodes, budget=budget)
+        run = resume_run(resume, episodes=episodes, budget=budget, workers=workers)
         if run.done() and verify is not None and _unverified(resume):
             _verify_run(resume, verify, quiet=quiet, workers=verify_workers)
             return
@@ -382,9 +394,13 @@ def train(
         overrides["episodes"] = episodes
     if seed is not None:
         overrides["seed"] = seed
+    if workers is not None:
+        overrides["workers"] = workers
     if init is not None:
         overrides["dqn"] = {"init": str(init.resolve())}
     cfg = resolve_config(config, overrides)
+    if workers is None and config is None and registry.get(cfg.method).parallel:
+        cfg = dataclasses.replace(cfg, workers=available_cores())  # the main job: every core
     if init is not None:
         _check_init(cfg, init)
     run, created = _start(cfg, out)

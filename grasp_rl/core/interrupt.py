@@ -43,3 +43,25 @@ def deferred_interrupt(immediate: Callable[[], bool] | None = None) -> Iterator[
         yield flag
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def sigint_blocked() -> Iterator[None]:
+    """SIGINT blocked while worker processes start. They inherit the mask, so a Ctrl-C (sent
+    to the whole process group) cannot kill one during its imports; here it waits and is
+    handled once unblocked. Starting a spawned worker blocks until the worker has read its
+    arguments, so this lasts as long as the workers take to start."""
+    if not hasattr(signal, "pthread_sigmask"):  # not POSIX
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def ignore_sigint() -> None:
+    """In a worker process: leave Ctrl-C (sent to the whole process group) to the parent,
+    which stops handing out work and keeps what is done."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -53,6 +53,12 @@ class EnvConfig:
     observation: Observation = "cell"
     """``cell``: the lattice cell and the tried flag as ``MultiDiscrete`` from 0; ``features``:
     the cell's features (grasp_rl.search.features) as a float32 ``Box``."""
+    lazy_masks: bool = False
+    """True: ``info["action_mask"]`` is a `LazyMask`, each entry worked out when it is first
+    read (a move's target checked for collisions only then; ``np.asarray`` of it gives the
+    whole mask), which spares the learners most collision checks (training turns it on).
+    False (Gymnasium's usual contract): the whole int8 mask of every cell reached, at once.
+    The two give the same masks; `action_masks()` is always the whole int8 array."""
 
     def __post_init__(self) -> None:
         unknown = [a for a in self.actions if a not in ALL_ACTIONS]
@@ -255,16 +261,41 @@ class GraspSearchEnv(gym.Env):
     def mask(self, cell: Cell) -> np.ndarray:
         """(n_actions,) int8: 1 where the action is allowed in `cell` (before the grasp)."""
         mask = self._masks.get(cell)
+        if mask is None or (mask < 0).any():
+            mask = self._partial_mask(cell)
+            for index in np.flatnonzero(mask < 0):
+                mask[index] = self._move_allowed(cell, int(index))
+        return mask
+
+    def allowed_action(self, cell: Cell, index: int) -> bool:
+        """Whether action `index` is allowed in `cell` (entry `index` of ``mask(cell)``),
+        working out that entry only (all of them with ``config.lazy_masks`` off)."""
+        if not self.config.lazy_masks:
+            return bool(self.mask(cell)[index])
+        mask = self._partial_mask(cell)
+        if mask[index] < 0:
+            mask[index] = self._move_allowed(cell, index)
+        return bool(mask[index])
+
+    def _partial_mask(self, cell: Cell) -> np.ndarray:
+        """The cached mask of `cell`, -1 where not worked out yet."""
+        mask = self._masks.get(cell)
         if mask is None:
-            mask = np.zeros(len(self.actions), dtype=np.int8)
-            for index, action in enumerate(self.actions):
-                if action == GRASP:
-                    mask[index] = 1
-                    continue
-                target = self.grid.move(cell, action)
-                mask[index] = target is not None and self._allowed(target)
+            mask = np.full(len(self.actions), -1, dtype=np.int8)
+            mask[self.grasp_action] = 1
             self._masks[cell] = mask
         return mask
+
+    def _move_allowed(self, cell: Cell, index: int) -> bool:
+        target = self.grid.move(cell, self.actions[index])
+        return target is not None and self._allowed(target)
+
+    def _current_mask(self) -> np.ndarray | LazyMask:
+        if self.cell is None or self.tried:
+            return np.zeros(len(self.actions), dtype=np.int8)
+        if self.config.lazy_masks:
+            return LazyMask(self, self.cell)
+        return self.mask(self.cell).copy()
 
     def _allowed(self, cell: Cell) -> bool:
         return self.evaluator.allowed(cell, reachable_only=self.config.reachable_only)
@@ -317,12 +348,15 @@ class GraspSearchEnv(gym.Env):
 
     def _obs(self) -> np.ndarray:
         assert self.cell is not None
+        return self._obs_of(self.cell, self.tried)
+
+    def _obs_of(self, cell: Cell, tried: bool) -> np.ndarray:
         if self.config.observation == "features":
-            return self.features()
-        return np.append(np.asarray(self.cell, dtype=np.int64) - self.cell_offset, int(self.tried))
+            return self.features(cell, tried)
+        return np.append(np.asarray(cell, dtype=np.int64) - self.cell_offset, int(tried))
 
     def _info(self, **extra: Any) -> dict[str, Any]:
-        return {"action_mask": self.action_masks(), "cell": self.cell, **extra}
+        return {"action_mask": self._current_mask(), "cell": self.cell, **extra}
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -358,16 +392,11 @@ class GraspSearchEnv(gym.Env):
         action = int(action)
         if not 0 <= action < len(self.actions):
             raise ValueError(f"action {action} is not in 0..{len(self.actions) - 1}")
-        self.steps += 1
         if action == self.grasp_action:
-            self.grasp_trials += 1
-            evaluation = self.evaluator.evaluate(self.cell)
-            new = self.collector.record(evaluation, episode=self.episodes, trial=self.grasp_trials)
-            self.tried = True
-            self.last_evaluation = evaluation
-            info = self._info(evaluation=evaluation, new_grasp=new, reward_terms=evaluation.terms)
-            return self._obs(), float(evaluation.reward), True, False, info
-        invalid = not self.mask(self.cell)[action]
+            pending = self.begin_grasp()
+            return self.finish_grasp(pending, self.evaluator.evaluate(pending.cell))
+        self.steps += 1
+        invalid = not self.allowed_action(self.cell, action)
         if not invalid:
             target = self.grid.move(self.cell, self.actions[action])
             assert target is not None
@@ -375,6 +404,81 @@ class GraspSearchEnv(gym.Env):
         truncated = self.steps >= self.config.max_steps
         info = self._info(invalid_action=invalid)
         return self._obs(), float(self.config.move_reward), False, truncated, info
+
+    # -- a grasp whose physics runs elsewhere ------------------------------------------------
+    def grasp_needs_physics(self) -> bool:
+        """True when the grasp action here would run MuJoCo (its outcome is not known and no
+        cheaper answer applies): a loop with worker processes may then split the grasp step
+        into `begin_grasp` and `finish_grasp`, and go on with other episodes meanwhile."""
+        return self.cell is not None and not self.tried and self.evaluator.needs_physics(self.cell)
+
+    def begin_grasp(self) -> PendingGrasp:
+        """The first half of the grasp step: the trial is counted and this episode is over
+        (`reset` may start the next one); `finish_grasp` gives the step's result once the
+        evaluation of `PendingGrasp.cell` is known. ``step(grasp)`` is the two at once."""
+        if self.cell is None or self.tried:
+            raise RuntimeError("begin_grasp() on a finished episode: call reset() first")
+        self.steps += 1
+        self.grasp_trials += 1
+        self.tried = True
+        return PendingGrasp(self.cell, self.episodes, self.grasp_trials)
+
+    def finish_grasp(
+        self, pending: PendingGrasp, evaluation: Evaluation
+    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """The result of the grasp step `pending` (see `begin_grasp`), as `step` returns it;
+        a physics evaluation made elsewhere is kept in the evaluator's cache."""
+        if evaluation.cell != pending.cell:
+            raise ValueError(f"evaluation of {evaluation.cell} given for {pending.cell}")
+        if evaluation.source == "physics":
+            evaluation = self.evaluator.store(evaluation)
+        new = self.collector.record(evaluation, episode=pending.episode, trial=pending.trial)
+        if pending.episode == self.episodes:
+            self.last_evaluation = evaluation
+        info = {
+            "action_mask": np.zeros(len(self.actions), dtype=np.int8),
+            "cell": pending.cell,
+            "evaluation": evaluation,
+            "new_grasp": new,
+            "reward_terms": evaluation.terms,
+        }
+        return self._obs_of(pending.cell, True), float(evaluation.reward), True, False, info
+
+
+class LazyMask:
+    """The action mask of one cell, each entry worked out when first read (the env caches
+    it): ``mask[a]`` gives one entry, ``np.asarray(mask)`` all of them (int8), ``len`` the
+    number of actions. What ``info["action_mask"]`` is with ``EnvConfig.lazy_masks``."""
+
+    __slots__ = ("_cell", "_env")
+
+    def __init__(self, env: GraspSearchEnv, cell: Cell) -> None:
+        self._env, self._cell = env, cell
+
+    def __getitem__(self, index: int) -> int:
+        return int(self._env.allowed_action(self._cell, int(index)))
+
+    def __len__(self) -> int:
+        return len(self._env.actions)
+
+    @property
+    def shape(self) -> tuple[int]:
+        return (len(self._env.actions),)
+
+    def __array__(self, dtype: Any = None, copy: bool | None = None) -> np.ndarray:
+        mask = self._env.mask(self._cell).copy()
+        return mask if dtype is None else mask.astype(dtype)
+
+
+@dataclass(frozen=True)
+class PendingGrasp:
+    """A grasp trial begun (`GraspSearchEnv.begin_grasp`) whose outcome is still to come."""
+
+    cell: Cell
+    episode: int
+    """The env's episode count when it was begun (the grasp's ``episode``)."""
+    trial: int
+    """Its trial number (the grasp's ``trial``)."""
 
 
 def make_env(obj: GraspObject | str = "mug", **kwargs: Any) -> GraspSearchEnv:

@@ -107,9 +107,25 @@ class GraspEvaluator:
             evaluation = self._without_physics(cell, "prescreen")
             self.prescreen_answers += 1
         else:
-            evaluation = self._physics(cell)
-            self.physics_evaluations += 1
+            return self.store(self._physics(cell))
         self._cache[cell] = evaluation
+        return evaluation
+
+    def needs_physics(self, cell: Cell) -> bool:
+        """True when `evaluate(cell)` would run MuJoCo (not known, not answered without it):
+        the evaluations worth handing to another process (grasp_rl.search.parallel)."""
+        if cell in self._cache or self.collides(cell):
+            return False
+        return not self.prescreen or self.reaches(cell)
+
+    def store(self, evaluation: Evaluation) -> Evaluation:
+        """Keep a physics evaluation made elsewhere (`physics_evaluation` in a worker) as if
+        `evaluate` had made it; the one already known for its cell wins."""
+        known = self._cache.get(evaluation.cell)
+        if known is not None:
+            return known
+        self._cache[evaluation.cell] = evaluation
+        self.physics_evaluations += 1
         return evaluation
 
     # -- checkpoints ----------------------------------------------------------------------
@@ -166,18 +182,38 @@ class GraspEvaluator:
         return Evaluation(cell, source, reward, _terms(info), 0.0, 0.0, 0)
 
     def _physics(self, cell: Cell) -> Evaluation:
-        outcome = self.executor.execute(self.grid.pose(cell), self.grid.spread(cell))
-        reward, info = score_outcome(outcome, self.obj, self.reward_config)
-        return Evaluation(
+        return physics_evaluation(
+            self.executor,
+            self.obj,
+            self.reward_config,
             cell,
-            "physics",
-            reward,
-            _terms(info),
-            float(info["epsilon"]),
-            float(info["volume"]),
-            outcome.n_contacts,
-            outcome,
+            self.grid.pose(cell),
+            self.grid.spread(cell),
         )
+
+
+def physics_evaluation(
+    executor: GraspExecutor,
+    obj: GraspObject,
+    reward_config: RewardConfig,
+    cell: Cell,
+    pose: np.ndarray,
+    spread: float,
+) -> Evaluation:
+    """Close the hand at `pose` and `spread` in MuJoCo and score it with the method's reward:
+    the evaluation of `cell` (the same in this process and in a worker)."""
+    outcome = executor.execute(pose, spread)
+    reward, info = score_outcome(outcome, obj, reward_config)
+    return Evaluation(
+        cell,
+        "physics",
+        reward,
+        _terms(info),
+        float(info["epsilon"]),
+        float(info["volume"]),
+        outcome.n_contacts,
+        outcome,
+    )
 
 
 def score_outcome(

@@ -36,9 +36,11 @@ from grasp_rl.graspset import GraspSet, load_h5
 from grasp_rl.objects.model import GraspObject
 from grasp_rl.search.evaluation import GraspEvaluator
 from grasp_rl.search.grid import Grid, GridConfig
+from grasp_rl.search.parallel import EvaluationPool
 from grasp_rl.training import rundir
 from grasp_rl.training.config import TrainConfig
-from grasp_rl.training.loop import EpisodeRecord
+from grasp_rl.training.inflight import InFlightGrasps
+from grasp_rl.training.loop import DeferredGrasp, EpisodeRecord, EpisodeResult
 from grasp_rl.training.run import EpisodeHook, RunBase
 from grasp_rl.training.stage import Stage
 from grasp_rl.training.stages import allotments, snapped_starts, stage_grids
@@ -72,6 +74,7 @@ class CascadeRun(RunBase):
             None if config.budget is None else allotments(config.budget, c.stages, c.shares)
         )
         self.stages: list[Stage] = []
+        self._inflight: InFlightGrasps | None = None  # with workers, from the first episode
         self._begin_stage()
 
     # -- stages ------------------------------------------------------------------------
@@ -154,6 +157,8 @@ class CascadeRun(RunBase):
             stage = self.stage
             if not stage.finished and not self._stage_over(stage):
                 return False
+            if self._inflight:  # `advance` finishes them first: the next stage starts there
+                return False
             stage.finished = True
             if stage.index + 1 >= len(self.grids):
                 return True
@@ -161,20 +166,97 @@ class CascadeRun(RunBase):
 
     # -- the loop ----------------------------------------------------------------------
     def run_episode(self) -> EpisodeRecord:
-        """One episode of the current stage."""
+        """One episode of the current stage, its grasp evaluated in this process."""
         stage = self.stage
         result = stage.run_episode()
+        assert isinstance(result, EpisodeResult)
         self.episodes_done += 1
         if result.evaluation is not None:
             self._curve_point()
+        trial = stage.env.grasp_trials if result.evaluation is not None else None
+        return self._record(stage, result, self.episodes_done, trial)
+
+    def run_episode_ended(self, stage: Stage, result: EpisodeResult) -> EpisodeRecord:
+        """The record of an episode `advance` ran that ended at once, counted."""
+        if result.evaluation is not None:
+            self._curve_point()
+        trial = stage.env.grasp_trials if result.evaluation is not None else None
+        record = self._record(stage, result, self.episodes_done, trial)
+        self.count_outcome(record)
+        return record
+
+    def advance(self) -> list[EpisodeRecord]:
+        """The next episode; with workers (`TrainConfig.workers`), its grasp goes to them and
+        the oldest grasps in flight finish once more than the queue's depth are
+        (grasp_rl.training.inflight)."""
+        inflight = self._evaluations()
+        if inflight is None:
+            return [self.run_episode()]
+        stage = self.stage
+        if inflight and (stage.finished or self._stage_over(stage)):
+            return self.flush()
+        result = stage.run_episode(inflight)
+        self.episodes_done += 1
+        records = []
+        if isinstance(result, DeferredGrasp):
+            inflight.add(stage, result, self.episodes_done)
+        elif result.evaluation is not None and inflight:  # counted after the older trials
+            record = self._record(stage, result, self.episodes_done, stage.env.grasp_trials)
+            inflight.add_done(stage, self.episodes_done, record)
+        else:
+            records.append(self.run_episode_ended(stage, result))
+        while inflight.full:
+            records.append(self._finish_oldest(inflight))
+        return records
+
+    def flush(self) -> list[EpisodeRecord]:
+        records = []
+        while self._inflight:
+            records.append(self._finish_oldest(self._inflight))
+        return records
+
+    def close(self) -> None:
+        if self._inflight is not None:
+            self._inflight.close()
+            self._inflight = None
+
+    def _evaluations(self) -> InFlightGrasps | None:
+        workers = self.config.worker_count()
+        if workers > 1 and self._inflight is None:
+            evaluator = self.stage.env.evaluator
+            pool = EvaluationPool(
+                self.obj,
+                workers,
+                reward_config=evaluator.reward_config,
+                executor_settings=evaluator.executor_settings,
+            )
+            self._inflight = InFlightGrasps(pool)
+        return self._inflight
+
+    def _finish_oldest(self, inflight: InFlightGrasps) -> EpisodeRecord:
+        item, evaluation = inflight.pop_oldest()
+        if item.deferred is None:  # answered at once, counted in its turn
+            record = item.done
+        else:
+            assert evaluation is not None
+            stage: Stage = item.owner
+            result = stage.finish(item.deferred, evaluation)
+            record = self._record(stage, result, item.episode, item.deferred.pending.trial)
+        self._curve_point(record.trial, item.episode)
+        self.count_outcome(record)
+        return record
+
+    def _record(
+        self, stage: Stage, result: EpisodeResult, episode: int, trial: int | None
+    ) -> EpisodeRecord:
         return EpisodeRecord(
-            episode=self.episodes_done,
+            episode=episode,
             path=tuple(result.path),
             grid=stage.env.grid,
             episode_return=result.episode_return,
             new_grasp=result.new_grasp,
             evaluation=result.evaluation,
-            trial=stage.env.grasp_trials if result.evaluation is not None else None,
+            trial=trial,
             exploration=stage.agent.exploration,
             cutoff=stage.agent.last_cutoff,
             grasps=len(self.grasp_set),

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from grasp_rl.agents import EpsilonSchedule, TDLambdaConfig
 from grasp_rl.agents.deep.config import DQNConfig
+from grasp_rl.core.cores import available_cores
 from grasp_rl.core.errors import ConfigError
 from grasp_rl.env import EnvConfig
 from grasp_rl.search.baselines.annealing import AnnealingConfig
@@ -118,7 +119,7 @@ class TrainConfig:
 
     object: ObjectConfig = field(default_factory=ObjectConfig)
     grid: GridConfig = field(default_factory=default_grid)
-    env: EnvConfig = field(default_factory=EnvConfig)
+    env: EnvConfig = field(default_factory=lambda: EnvConfig(lazy_masks=True))
     agent: TDLambdaConfig = field(default_factory=default_agent)
     reward: RewardConfig = field(default_factory=RewardConfig)
     method: str = registry.DEFAULT_METHOD
@@ -134,6 +135,11 @@ class TrainConfig:
     """Seeds the agent's choices and the env's start poses."""
     checkpoint_every: int = 250
     """Episodes between checkpoints (and on finish or Ctrl-C)."""
+    workers: int = 1
+    """Processes that simulate grasps while the search goes on (grasp_rl.training.inflight;
+    methods with ``parallel`` in the registry, the cascade): 1 = none (all in this process),
+    0 = one per CPU core (``grasp-rl train`` without ``--workers`` or ``--config`` writes the
+    count of cores). A run is reproducible for the same seed and worker count."""
     cascade: CascadeConfig = field(default_factory=CascadeConfig)
     """Settings of the ``cascade`` method (ignored by the others)."""
     surface: SurfaceConfig = field(default_factory=SurfaceConfig)
@@ -151,6 +157,14 @@ class TrainConfig:
             raise ConfigError(f"budget must be >= 1 grasp trial, got {self.budget}")
         if self.checkpoint_every < 1:
             raise ConfigError(f"checkpoint_every must be >= 1, got {self.checkpoint_every}")
+        if self.workers < 0:
+            raise ConfigError(f"workers must be >= 0 (0: one per core), got {self.workers}")
+        if self.workers > 1 and not registry.get(self.method).parallel:
+            parallel = [m for m in registry.names() if registry.get(m).parallel]
+            raise ConfigError(
+                f"method {self.method!r} evaluates its grasps in one process: workers must be "
+                f"0 or 1 (worker processes serve {', '.join(parallel)})"
+            )
         if self.seed < 0:
             raise ConfigError(f"seed must be >= 0, got {self.seed}")
         obj = self.object
@@ -163,3 +177,9 @@ class TrainConfig:
                 "give either a mass or a density (--mass, --density; [object] mass, density), "
                 "not both"
             )
+
+    def worker_count(self) -> int:
+        """The grasp-simulating worker processes this run uses (1: none)."""
+        if not registry.get(self.method).parallel:
+            return 1
+        return self.workers or available_cores()

@@ -13,10 +13,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Mapping
+from concurrent.futures import Future
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from tqdm import tqdm
@@ -29,6 +31,7 @@ from grasp_rl.training import rundir
 
 if TYPE_CHECKING:
     from grasp_rl.env import GraspSearchEnv
+    from grasp_rl.env.search_env import PendingGrasp
     from grasp_rl.search.pose_evaluation import PoseKey, PoseTable
     from grasp_rl.training.run import RunBase, RunResult
 
@@ -85,18 +88,54 @@ def _cell(info: Mapping[str, Any]) -> Cell:
     return tuple(int(v) for v in info["cell"])  # type: ignore[return-value]
 
 
+@dataclass
+class DeferredGrasp:
+    """An episode that ended with a grasp whose physics runs in a worker process: the
+    agent's episode is set aside (its ``suspend_episode()``) until `finish_deferred`."""
+
+    pending: PendingGrasp
+    future: Future[Evaluation]
+    token: Any
+    """What the agent's ``suspend_episode()`` returned."""
+    result: EpisodeResult
+    """The episode so far (path, return)."""
+
+
+class Evaluations(Protocol):
+    """Where an episode may send the physics of its grasp (grasp_rl.training.inflight)."""
+
+    def submit(self, grid: Grid, cell: Cell) -> Future[Evaluation]: ...
+
+
+def can_defer(agent: Agent) -> bool:
+    """True for agents that can set an episode aside at its grasp (``suspend_episode`` and
+    ``resume_episode``), which lets grasp evaluations run in worker processes."""
+    return callable(getattr(agent, "suspend_episode", None)) and callable(
+        getattr(agent, "resume_episode", None)
+    )
+
+
 def agent_episode(
     env: GraspSearchEnv,
     agent: Agent,
     *,
     seed: int | None = None,
     options: Mapping[str, Any] | None = None,
-) -> EpisodeResult:
-    """Reset `env` (with `seed` and `options`) and let `agent` act until the episode ends."""
+    evaluations: Evaluations | None = None,
+) -> EpisodeResult | DeferredGrasp:
+    """Reset `env` (with `seed` and `options`) and let `agent` act until the episode ends.
+
+    With `evaluations` (and an agent that `can_defer`), a grasp that needs physics is handed
+    to it and the episode is returned set aside, as a `DeferredGrasp` for `finish_deferred`.
+    """
     obs, info = env.reset(seed=seed, options=dict(options) if options else None)
     result = EpisodeResult(path=[_cell(info)])
     action = agent.begin_episode(obs, info)
     while action is not None:
+        if evaluations is not None and action == env.grasp_action and env.grasp_needs_physics():
+            pending = env.begin_grasp()
+            future = evaluations.submit(env.grid, pending.cell)
+            return DeferredGrasp(pending, future, agent.suspend_episode(), result)  # type: ignore[attr-defined]
         obs, reward, terminated, truncated, info = env.step(action)
         result.episode_return += float(reward)
         if terminated:
@@ -113,6 +152,23 @@ def agent_episode(
         if (terminated or truncated) and action is not None:
             agent.end_episode()  # the episode is over whatever the agent says
             break
+    return result
+
+
+def finish_deferred(
+    env: GraspSearchEnv, agent: Agent, deferred: DeferredGrasp, evaluation: Evaluation
+) -> EpisodeResult:
+    """End the episode `deferred` with its grasp's `evaluation`: the env keeps the result,
+    the agent learns from it (the agent must be between episodes)."""
+    agent.resume_episode(deferred.token)  # type: ignore[attr-defined]
+    obs, reward, terminated, truncated, info = env.finish_grasp(deferred.pending, evaluation)
+    result = deferred.result
+    result.episode_return += float(reward)
+    result.evaluation = info["evaluation"]
+    result.new_grasp = bool(info["new_grasp"])
+    result.outcome = "grasp"
+    if agent.step(float(reward), obs, info, terminated, truncated) is not None:
+        agent.end_episode()
     return result
 
 
@@ -148,15 +204,20 @@ def run_episodes(run: RunBase, *, progress: bool) -> RunResult:
         dynamic_ncols=True,
     )
     interrupted = False
-    with bar, deferred_interrupt(immediate=lambda: run.episodes_done == 0) as stop:
+    with (
+        bar,
+        deferred_interrupt(immediate=lambda: run.episodes_done == 0) as stop,
+        contextlib.closing(run),
+    ):
         started = time.perf_counter()
         last_checkpoint = run.episodes_done
         while not run.done():
             before = run.progress_position()
-            record = run.run_episode()
+            records = run.advance()
             run.check_memory()
             if run.on_episode is not None:
-                run.on_episode(run, record)
+                for record in records:
+                    run.on_episode(run, record)
             bar.update(run.progress_position() - before)
             bar.set_postfix(run.progress_postfix(), refresh=False)
             if run.episodes_done - last_checkpoint >= run.config.checkpoint_every:

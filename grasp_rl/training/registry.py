@@ -48,6 +48,9 @@ class Method:
     """The method has the value cutoff (``--no-cutoff`` applies to it)."""
     learns: bool = True
     """False for baselines that do not learn (no agent table, no episodes)."""
+    parallel: bool = False
+    """Its grasp evaluations can run in worker processes (``workers``,
+    grasp_rl.training.inflight)."""
 
     def run_class(self) -> type:
         return _resolve(self.run)
@@ -103,6 +106,7 @@ register(
         "grasp_rl.training.cascade:CascadeRun",
         sections=("agent", "cascade"),
         uses_cutoff=True,
+        parallel=True,
     )
 )
 register(

@@ -67,10 +67,11 @@ class Run(Protocol):
         *,
         episodes: int | None = None,
         budget: int | None = None,
+        workers: int | None = None,
         on_episode: EpisodeHook | None = None,
     ) -> Run:
         """Continue the run in `run_dir` (optionally to a new total of `episodes` or of grasp
-        trials, `budget`)."""
+        trials, `budget`, and with another number of `workers`)."""
         ...
 
 
@@ -88,8 +89,8 @@ def _counting_outcomes(
             record = run_episode(run)
         finally:
             run._episode_depth = depth
-        if depth == 0 and record.evaluation is not None:
-            run.trial_outcomes[outcomes.outcome_of(record.evaluation)] += 1
+        if depth == 0:
+            run.count_outcome(record)
         return record
 
     return counted
@@ -177,6 +178,25 @@ class RunBase:
     def run(self, *, progress: bool = True) -> RunResult:
         return run_episodes(self, progress=progress)
 
+    def advance(self) -> list[EpisodeRecord]:
+        """Run the next episode; the records of the episodes that ended. One, except for a
+        run with grasps in flight (grasp_rl.training.inflight): none while the grasp it
+        began is computed, or several when older ones finish."""
+        return [self.run_episode()]
+
+    def flush(self) -> list[EpisodeRecord]:
+        """Finish every episode in flight (waiting for their grasps); their records."""
+        return []
+
+    def close(self) -> None:
+        """Release what the run holds besides its files (worker processes)."""
+
+    def count_outcome(self, record: EpisodeRecord) -> None:
+        """Count how the trial `record` ends with ended in `trial_outcomes` (done for every
+        record `run_episode` returns; a run that finishes episodes elsewhere calls it)."""
+        if record.evaluation is not None:
+            self.trial_outcomes[outcomes.outcome_of(record.evaluation)] += 1
+
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Every run class's `run_episode` counts how the trial it ends with ended
         (`trial_outcomes`), so that every method's summary has the counts, whoever drives
@@ -220,9 +240,16 @@ class RunBase:
     def table_entries(self) -> int:
         return sum(t.entries for t in self.tables().values())
 
-    def _curve_point(self) -> None:
+    def _curve_point(self, trial: int | None = None, episode: int | None = None) -> None:
+        """A curve row now, for the trial just ended (or `trial` of `episode`, one that was
+        in flight: the trials begun after it have no outcome yet)."""
         physics = sum(e.physics_evaluations for e in self._evaluators())
-        self.curve.add(self._grasp_trials(), physics, len(self.grasp_set), self.episodes_done)
+        self.curve.add(
+            self._grasp_trials() if trial is None else trial,
+            physics,
+            len(self.grasp_set),
+            self.episodes_done if episode is None else episode,
+        )
 
     # -- outputs -------------------------------------------------------------------------
     def summary(self) -> dict[str, Any]:
@@ -258,12 +285,17 @@ class RunBase:
             "q_table_bytes": sum(t.bytes for t in tables.values()),
             "learners": learners,
             "wall_time_s": round(self.wall_time_s, 3),
+            "workers": self.config.worker_count(),
         }
         out.update(self._counters())
         return out
 
     def save(self) -> None:
-        """Write config, grasps, curve, checkpoint and summary (each atomically)."""
+        """Write config, grasps, curve, checkpoint and summary (each atomically), once every
+        episode in flight has finished (their records go to ``on_episode``)."""
+        for record in self.flush():
+            if self.on_episode is not None:
+                self.on_episode(self, record)
         save_toml(self.config, self.run_dir / rundir.CONFIG)
         export_grasp_set(self.grasp_set, self.run_dir / rundir.GRASPS, self.obj.mesh)
         rundir.write_curve(self.run_dir, self.curve.rows)
@@ -285,11 +317,12 @@ class RunBase:
         *,
         episodes: int | None = None,
         budget: int | None = None,
+        workers: int | None = None,
         on_episode: EpisodeHook | None = None,
     ) -> RunBase:
         """Continue the run in `run_dir` (optionally to a new total of `episodes` or of grasp
-        trials, `budget`)."""
-        config, state = open_run(run_dir, episodes, budget)
+        trials, `budget`, and with another number of `workers`)."""
+        config, state = open_run(run_dir, episodes, budget, workers)
         if registry.get(config.method).run_class() is not cls:
             mine = "/".join(m for m in registry.names() if registry.get(m).run_class() is cls)
             raise RunDirError(f"{run_dir} is a {config.method} run, not a {mine} run")
@@ -315,16 +348,22 @@ class RunBase:
 
 
 def open_run(
-    run_dir: Path, episodes: int | None = None, budget: int | None = None
+    run_dir: Path,
+    episodes: int | None = None,
+    budget: int | None = None,
+    workers: int | None = None,
 ) -> tuple[TrainConfig, dict[str, Any]]:
-    """The configuration (optionally with a new total of `episodes` or `budget`) and the
-    checkpoint state of the run in `run_dir`; a RunDirError when it is not one."""
+    """The configuration (optionally with a new total of `episodes` or `budget`, or another
+    number of `workers`) and the checkpoint state of the run in `run_dir`; a RunDirError
+    when it is not one."""
     rundir.require_run(run_dir)
     config = load_toml(TrainConfig, run_dir / rundir.CONFIG)
     if episodes is not None:
         config = dataclasses.replace(config, episodes=episodes)
     if budget is not None:
         config = dataclasses.replace(config, budget=budget)
+    if workers is not None:
+        config = dataclasses.replace(config, workers=workers)
     state = read_checkpoint(run_dir / rundir.CHECKPOINT, config.method)
     return config, state
 
@@ -346,11 +385,15 @@ def resume_run(
     *,
     episodes: int | None = None,
     budget: int | None = None,
+    workers: int | None = None,
     on_episode: EpisodeHook | None = None,
 ) -> RunBase:
     """Reopen the run in `run_dir` with the run class of the method its config names
-    (optionally to a new total of `episodes` or of grasp trials, `budget`)."""
+    (optionally to a new total of `episodes` or of grasp trials, `budget`, and with another
+    number of `workers`)."""
     rundir.require_run(run_dir)
     method = load_toml(TrainConfig, run_dir / rundir.CONFIG).method
     cls = registry.get(method).run_class()
-    return cls.resume(run_dir, episodes=episodes, budget=budget, on_episode=on_episode)
+    return cls.resume(
+        run_dir, episodes=episodes, budget=budget, workers=workers, on_episode=on_episode
+    )

@@ -17,8 +17,16 @@ import numpy as np
 
 from grasp_rl.agents.protocol import Agent, TableStats
 from grasp_rl.env import GraspSearchEnv
+from grasp_rl.search.evaluation import Evaluation
 from grasp_rl.search.grid import Cell
-from grasp_rl.training.loop import EpisodeResult, agent_episode
+from grasp_rl.training.loop import (
+    DeferredGrasp,
+    EpisodeResult,
+    Evaluations,
+    agent_episode,
+    can_defer,
+    finish_deferred,
+)
 
 
 def _cells(data: Any) -> list[Cell]:
@@ -57,22 +65,38 @@ class Stage:
     def tables(self) -> dict[str, TableStats]:
         return self.agent.tables()
 
-    def run_episode(self) -> EpisodeResult:
-        """Reset the env at a start and run one episode of the stage's agent."""
+    def run_episode(self, evaluations: Evaluations | None = None) -> EpisodeResult | DeferredGrasp:
+        """Reset the env at a start and run one episode of the stage's agent (with
+        `evaluations`: set aside at a grasp that needs physics, see `agent_episode`)."""
         env = self.env
         options = None
         if self.starts:
             options = {"start_cell": self.starts[int(env.np_random.integers(len(self.starts)))]}
-        result = agent_episode(env, self.agent, options=options)
+        if evaluations is not None and not can_defer(self.agent):
+            evaluations = None
+        result = agent_episode(env, self.agent, options=options, evaluations=evaluations)
         self.episodes += 1
-        if result.evaluation is not None:
+        if isinstance(result, DeferredGrasp):
             self.quiet = 0
+        else:
+            self._account(result)
+        return result
+
+    def finish(self, deferred: DeferredGrasp, evaluation: Evaluation) -> EpisodeResult:
+        """End an episode `run_episode` set aside, with its grasp's evaluation."""
+        result = finish_deferred(self.env, self.agent, deferred, evaluation)
+        self._account(result, trial_counted=True)
+        return result
+
+    def _account(self, result: EpisodeResult, *, trial_counted: bool = False) -> None:
+        if result.evaluation is not None:
+            if not trial_counted:  # a set-aside episode's trial reset `quiet` when it began
+                self.quiet = 0
             self.new_grasps += result.new_grasp
             if result.evaluation.stable and result.evaluation.cell not in self.found:
                 self.found.append(result.evaluation.cell)
         else:
             self.quiet += 1
-        return result
 
     # -- outputs -------------------------------------------------------------------------
     def summary(self) -> dict[str, Any]:

@@ -54,7 +54,8 @@ def test_sarsa_lambda_two_episodes_by_hand():
     assert agent.table.get((0,), RIGHT) == pytest.approx(q0, abs=1e-15)
     assert agent.table.get((1,), RIGHT) == pytest.approx(q1, abs=1e-15)
     assert agent.table.get((2,), RIGHT) == pytest.approx(q2, abs=1e-15)
-    assert agent.table.get((0,), STAY) == 0.0  # never taken
+    assert not agent.table.has((0,), STAY)  # never taken: not stored, valued initially
+    assert agent.table.value_row((0,))[0][STAY] == 0.0
     assert len(agent.traces) == 0 and not agent.in_episode
 
 
@@ -150,7 +151,7 @@ def test_negative_grasp_is_removed_after_one_trial():
     assert not agent.table.has((0,), GRASP) and agent.table.is_removed((0,), GRASP)
     assert agent.counters.cutoffs == 1 and agent.counters.cutoffs_positive == 0
     assert agent.last_cutoff == ((0,), GRASP, -1.0, 0.0)
-    assert agent.table.entries == 1  # only the move is left
+    assert agent.table.entries == 0  # the move was never taken, the grasp is gone
 
 
 def test_positive_grasp_stays_until_its_value_reaches_beta_r():
@@ -295,12 +296,23 @@ def test_table_grows_only_with_visited_states():
             visited.add(next_state)
         return original_step(reward, next_state, next_mask, terminal, **kw)
 
+    taken = set()
+    original_choose = agent._choose
+
+    def recording_choose(state, mask, forced):
+        chosen = original_choose(state, mask, forced)
+        taken.add((state, chosen[0]))
+        return chosen
+
     agent.step = recording_step
+    agent._choose = recording_choose
     _run_world(agent, world, 60)
     visited.add((4, 4))
     assert set(agent.table.states()) == visited
+    # Values are stored for the actions taken only (the others read as the initial value).
     offered = sum(int(world.mask(s).sum()) for s in visited)
-    assert agent.table.entries == offered - agent.table.n_removed
+    assert agent.table.entries == len(taken) - agent.table.n_removed < offered
+    assert all(agent.table.has(s, a) or agent.table.is_removed(s, a) for s, a in taken)
     assert agent.table.n_removed == agent.counters.cutoffs > 0
 
 
