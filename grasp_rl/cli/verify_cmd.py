@@ -51,6 +51,14 @@ HoldForceOption = Annotated[
     float,
     typer.Option(help="Hold-test pull as a multiple of the object's weight (10: 10x weight)."),
 ]
+FullHoldOption = Annotated[
+    bool,
+    typer.Option(
+        "--full-hold",
+        help="Pull every held direction for the whole second (default: stop once the object "
+        "is at rest in the hand).",
+    ),
+]
 
 
 def verify_settings(
@@ -59,6 +67,7 @@ def verify_settings(
     sigma_angle: float,
     robust_seed: int,
     hold_force: float,
+    full_hold: bool = False,
 ) -> VerifySettings:
     """The verifier's settings from the command-line units (mm, degrees, weights)."""
     from grasp_rl.sim.hold import HoldSettings
@@ -77,7 +86,7 @@ def verify_settings(
     if not (math.isfinite(hold_force) and hold_force > 0):
         raise ConfigError(f"--hold-force must be a finite number > 0, got {hold_force}")
     return VerifySettings(
-        hold=HoldSettings(acceleration=hold_force * GRAVITY),
+        hold=HoldSettings(acceleration=hold_force * GRAVITY, early_stop=not full_hold),
         robust=RobustSettings(
             samples=robust_samples,
             sigma_position=sigma_position / 1000.0,
@@ -157,6 +166,7 @@ def verify(
     sigma_angle: SigmaAngleOption = 2.0,
     robust_seed: RobustSeedOption = 0,
     hold_force: HoldForceOption = 1.0,
+    full_hold: FullHoldOption = False,
     position_tol: PositionTol = 0.01,
     angle_tol: AngleTol = 15.0,
     spread_tol: SpreadTol = 10.0,
@@ -179,7 +189,9 @@ def verify(
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {workers}")
     check_tolerances(position_tol, angle_tol, spread_tol)
-    settings = verify_settings(robust_samples, sigma_position, sigma_angle, robust_seed, hold_force)
+    settings = verify_settings(
+        robust_samples, sigma_position, sigma_angle, robust_seed, hold_force, full_hold
+    )
     tols = (position_tol, angle_tol, spread_tol)
     # From the start, so that a Ctrl-C while loading stops cleanly too.
     with _first_ctrl_c_stops() as stop:

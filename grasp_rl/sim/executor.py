@@ -208,6 +208,14 @@ class GraspExecutor:
             steps=steps,
         )
 
+    def lift(self) -> tuple[bool, float, int]:
+        """The lift test from the current state: a grasp closed by `execute` without a lift,
+        or that state restored (`mujoco.mj_copyData`). (held, object displacement relative to
+        the palm in metres, physics steps): what `execute(..., lift=True)` adds to the same
+        closing, bit for bit. A caller that keeps the closed state can start other tests
+        (`grasp_rl.sim.hold.hold_closed`) from the same closing."""
+        return self._lift()
+
     # -- phases -----------------------------------------------------------------------------
 
     @staticmethod

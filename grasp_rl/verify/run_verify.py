@@ -169,6 +169,7 @@ def _update_summary(
         held_per_direction=dict(zip(HOLD_DIRECTIONS, report.held_per_direction, strict=True)),
         verification={
             "hold_acceleration": settings.hold.acceleration,
+            "hold_early_stop": settings.hold.early_stop,
             "robust_samples": robust.samples,
             "robust_sigma_position": robust.sigma_position,
             "robust_sigma_angle_deg": math.degrees(robust.sigma_angle),

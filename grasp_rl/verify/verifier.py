@@ -1,14 +1,20 @@
 """Physical verification of a grasp set: lift every grasp and hold it against gravity.
 
 Per grasp, from a fresh state each time (so results are deterministic and independent of the
-order and of the number of worker processes):
+order and of the number of worker processes), the hand is closed once
+(`GraspExecutor.execute(transform, spread)`); its contacts, scored by
+`grasp_rl.search.evaluation.score_outcome`, re-simulate the stored ε, and the closed state is
+kept. From that state:
 
-1. the lift test: `GraspExecutor.execute(transform, spread, lift=True)` gives `lift_ok`; its
-   contacts, scored by `grasp_rl.search.evaluation.score_outcome`, re-simulate the stored ε;
-2. the hold test (`grasp_rl.sim.hold`, as DexGraspNet validates grasps): with the hand closed,
-   gravity pulls along +x, -x, +y, -y, +z, -z of the object frame in turn (`HOLD_DIRECTIONS`),
-   for 1 s each, without the table (`HoldSettings.acceleration`: 1 g, or a multiple of the
-   object's weight);
+1. the lift test (`GraspExecutor.lift`) gives `lift_ok`, bit for bit what
+   `execute(transform, spread, lift=True)` gives;
+2. the hold test (`grasp_rl.sim.hold.hold_closed`, as DexGraspNet validates grasps): from the
+   same closed state again, gravity pulls along +x, -x, +y, -y, +z, -z of the object frame in
+   turn (`HOLD_DIRECTIONS`), for up to 1 s each, without the table
+   (`HoldSettings.acceleration`: 1 g, or a multiple of the object's weight). By default a
+   direction stops as soon as its verdict is settled (`HoldSettings.early_stop`: the object
+   lost, or at rest in the hand); `FULL_PROTOCOL` pulls every held direction for the whole
+   second, as the verification did before it stopped early;
 3. the robust quality (Dex-Net's robust Ferrari–Canny, `RobustSettings`): the palm pose is
    perturbed N times by Gaussian noise (σ of position and of angle, the rotation noise a
    rotation vector applied in the object frame), each sample closes the hand anew and is
@@ -30,28 +36,30 @@ of mass and friction (`verification_object`). Many grasps run in worker processe
 from __future__ import annotations
 
 import concurrent.futures as cf
-import contextlib
+import copy
 import dataclasses
 import multiprocessing
-import os
-import signal
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
+from grasp_rl.core.cores import available_cores
+from grasp_rl.core.interrupt import ignore_sigint, sigint_blocked
 from grasp_rl.graspset import HOLD_DIRECTIONS, Grasp, GraspSet
 from grasp_rl.objects.model import GraspObject
 from grasp_rl.search.evaluation import score_outcome
 from grasp_rl.sim.executor import ExecutorSettings, FrameHook, GraspExecutor
-from grasp_rl.sim.hold import HoldSettings, hold_test
+from grasp_rl.sim.hold import FULL_HOLD, HoldSettings, hold_closed
 from grasp_rl.verify.rebuild import verification_object
 
 __all__ = [
     "DIRECTIONS",
+    "FULL_PROTOCOL",
     "GraspVerifier",
     "RobustSettings",
     "Verification",
@@ -108,9 +116,17 @@ class VerifySettings:
     """How grasps are verified."""
 
     hold: HoldSettings = field(default_factory=HoldSettings)
+    """The hold test; the default stops each direction early once its verdict is settled
+    (`HoldSettings.early_stop`), `FULL_PROTOCOL` holds every direction the whole second."""
     robust: RobustSettings = field(default_factory=RobustSettings)
     executor: ExecutorSettings | None = None
     """Executor settings; None: the defaults, which are what `grasp-rl train` uses."""
+
+
+FULL_PROTOCOL = VerifySettings(hold=FULL_HOLD)
+"""Verification with every held direction pulled for the whole second (no early stop): the
+reference the default's verdicts are measured against (`scripts/bench/bench_verify.py
+--compare-full`)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,7 +143,8 @@ class Verification:
     n_contacts: int
     """Contacts of the re-simulated grasp."""
     steps: int = 0
-    """Physics steps used: the closings, the lift and the six holds."""
+    """Physics steps used: the closing, the lift and the six holds (and the robust
+    quality's closings, with `verify_robust`)."""
     robust_epsilon: float = float("nan")
     """Mean ε over the pose-noise samples; NaN with none."""
     p_force_closure: float = float("nan")
@@ -169,20 +186,27 @@ class GraspVerifier:
         """Lift test, ε and the six-direction hold test of one grasp (no robust quality: see
         `verify_robust`). `recorder` sees the state after every chunk of steps
         (`GraspExecutor.recorder`); the result is the same."""
-        self.executor.recorder = recorder
+        executor = self.executor
+        executor.recorder = recorder
         try:
-            lifted = self.executor.execute(transform, spread, lift=True)
-            _, info = score_outcome(lifted, self.obj)
-            held = hold_test(self.executor, transform, spread, DIRECTIONS, self.settings.hold)
+            closed = executor.execute(transform, spread)
+            _, info = score_outcome(closed, self.obj)
+            lift_ok, lift_steps = False, 0
+            if not closed.collision:
+                # One closing for both tests: the lift and every hold direction start from it.
+                state = copy.copy(executor.data)
+                lift_ok, _, lift_steps = executor.lift()
+                mujoco.mj_copyData(executor.data, executor.model, state)
+            held = hold_closed(executor, closed, DIRECTIONS, self.settings.hold)
         finally:
-            self.executor.recorder = None
+            executor.recorder = None
         return Verification(
-            lift_ok=bool(lifted.lift_ok),
+            lift_ok=bool(lift_ok),
             hold=held.held,
             hold_displacement=held.displacement,
             epsilon=float(info["epsilon"]),
-            n_contacts=lifted.n_contacts,
-            steps=lifted.steps + held.outcome.steps + held.steps,
+            n_contacts=closed.n_contacts,
+            steps=closed.steps + lift_steps + held.steps,
         )
 
     def verify_robust(self, transform: npt.ArrayLike, spread: float) -> Verification:
@@ -225,36 +249,16 @@ class VerifyResult:
 
 def default_workers() -> int:
     """The CPU cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+    return available_cores()
 
 
 # -- worker processes -------------------------------------------------------------------------
 _WORKER: GraspVerifier | None = None
 
 
-@contextlib.contextmanager
-def _sigint_blocked() -> Iterator[None]:
-    """SIGINT blocked while worker processes start. They inherit the mask, so a Ctrl-C (sent
-    to the whole process group) cannot kill one during its imports; here it waits and is
-    handled once unblocked. Starting a spawned worker blocks until the worker has read its
-    arguments, so this lasts as long as the workers take to start."""
-    if not hasattr(signal, "pthread_sigmask"):  # not POSIX
-        yield
-        return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
-
-
 def _init_worker(obj: GraspObject, settings: VerifySettings) -> None:
     global _WORKER
-    # Ctrl-C goes to the whole process group: the parent handles it and stops handing out work.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    ignore_sigint()
     _WORKER = GraspVerifier(obj, settings)
 
 
@@ -328,7 +332,7 @@ def _in_pool(
     )
     interrupted = False
     try:
-        with _sigint_blocked():  # the workers start now
+        with sigint_blocked():  # the workers start now
             pending = {
                 pool.submit(_verify_in_worker, i, gs[i].transform, gs[i].spread) for i in todo
             }

@@ -15,8 +15,8 @@ The motion a person sees (`GraspMotion`), on a clock of `TICK_STEPS` physics ste
 4. ``hold K`` for K = 0..5: the hold test along +x, -x, +y, -y, +z, -z, each from the closed
    grasp on the table, with the table taken away and gravity pulling that way.
 
-The verifier closes the grasp a second time for the hold test; that closing repeats the first
-one bit for bit and is left out.
+The verifier closes the hand once; the lift and every hold direction start from that closed
+state.
 """
 
 from __future__ import annotations
@@ -39,7 +39,6 @@ APPROACH_DISTANCE = 0.08
 """How far back along the approach (m) the drawn approach starts."""
 GAP_TICKS = 10
 """Ticks between two phases that do not follow each other in time (the hold directions)."""
-_CLOSING = ("place", "close", "settle")
 
 
 def _pose(pos: np.ndarray, mat: np.ndarray) -> np.ndarray:
@@ -68,13 +67,8 @@ class MotionRecorder:
         idx = self.executor.index
         self._joints = [idx.joint_qpos[name] for name in JOINT_NAMES]
         self._locks = [idx.equalities[name] for name in hand.LOCK_EQUALITIES]
-        self._lifted = False
 
     def __call__(self, phase: str, data: mujoco.MjData) -> None:
-        if phase == "lift":
-            self._lifted = True
-        elif self._lifted and phase in _CLOSING:
-            return  # the hold test's closing: the same as the first
         ex, idx = self.executor, self.executor.index
         self.phases.append(phase)
         self.steps.append(round(data.time / ex.model.opt.timestep))

@@ -26,7 +26,7 @@ from grasp_rl.graspset import GraspSet, export_grasp_set, load_h5, load_json
 from grasp_rl.objects import load_object
 from grasp_rl.search.grid import GridConfig
 from grasp_rl.sim.executor import GraspExecutor, pose_from_rpy
-from grasp_rl.sim.hold import hold_test
+from grasp_rl.sim.hold import FULL_HOLD, hold_test
 from grasp_rl.training.agent_run import AgentRun
 from grasp_rl.training.config import TrainConfig
 from grasp_rl.verify.verifier import (
@@ -160,7 +160,7 @@ def test_the_hold_test_leaves_the_executor_as_it_was():
     gravity = executor.model.opt.gravity.copy()
     table = executor.index.table_geom
     flags = executor.model.geom_contype[table], executor.model.geom_conaffinity[table]
-    result = hold_test(executor, POWER_GRASP, 0.0, 3.0 * DIRECTIONS[:2])  # normalised inside
+    result = hold_test(executor, POWER_GRASP, 0.0, 3.0 * DIRECTIONS[:2], FULL_HOLD)  # normalised
     assert result.held.tolist() == [True, True] and result.steps == 1000
     assert np.array_equal(executor.model.opt.gravity, gravity)
     assert (executor.model.geom_contype[table], executor.model.geom_conaffinity[table]) == flags

@@ -37,7 +37,7 @@ def rgb(packed: int) -> tuple[int, int, int]:
 
 @pytest.fixture(scope="module")
 def grasps(tmp_path_factory):
-    """Side (held in all six), some (lost along +y), dropped, and an unverified copy of the
+    """Side (held in all six), some (lost along -x), dropped, and an unverified copy of the
     side grasp 1 cm higher; best ε first."""
     path = grasp_file(tmp_path_factory.mktemp("set"), "cylinder", CYLINDER_GRASPS, unverified=True)
     return load_h5(path)
