@@ -14,6 +14,7 @@ import typer
 
 from grasp_rl.cli.app import app
 from grasp_rl.cli.verify_cmd import (
+    FullHoldOption,
     HoldForceOption,
     RobustSamplesOption,
     verify_settings,
@@ -316,9 +317,10 @@ def train(
     # pose-noise samples double that: `--robust-samples N` or `grasp-rl verify` adds them.
     robust_samples: RobustSamplesOption = 0,
     hold_force: HoldForceOption = 1.0,
+    full_hold: FullHoldOption = False,
     verify_workers: Annotated[
         int | None,
-        typer.Option(help="Worker processes of the verification (default: one per CPU core)."),
+        typer.Option(help="Worker processes of the verification (default: --workers)."),
     ] = None,
 ) -> None:
     """Learn grasps on an object (default: the learner cascade on the mug), then verify them.
@@ -334,7 +336,11 @@ def train(
         raise ConfigError(f"--verify-workers must be >= 1, got {verify_workers}")
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {workers}")
-    verify = None if no_verify else verify_settings(robust_samples, 2.0, 2.0, 0, hold_force)
+    if verify_workers is None:
+        verify_workers = workers  # the processes the job may use (None: every core)
+    verify = (
+        None if no_verify else verify_settings(robust_samples, 2.0, 2.0, 0, hold_force, full_hold)
+    )
     if resume is not None:
         others = {
             "--object": object_,
