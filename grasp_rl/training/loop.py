@@ -2,9 +2,12 @@
 
 - `agent_episode` plays one episode of an `Agent` in a `GraspSearchEnv`, reading only the
   observation, the reward and ``info`` (``info["evaluation"]`` and ``info["new_grasp"]`` at
-  the grasp);
-- `run_episodes` drives any run (`grasp_rl.training.run.Run`) episode by episode until it is
-  done, with the progress bar, checkpoints every ``checkpoint_every`` episodes, and a clean
+  the grasp); given somewhere to send grasp evaluations, it returns an episode whose grasp
+  needs physics set aside (`DeferredGrasp`), and `finish_deferred` ends it once the
+  evaluation is known (grasp_rl.training.inflight);
+- `run_episodes` drives any run (`grasp_rl.training.run.Run`) until it is done, one
+  ``advance()`` at a time (an episode, whose record may come later when its grasp is in
+  flight), with the progress bar, checkpoints every ``checkpoint_every`` episodes, and a clean
   stop on Ctrl-C (saved, then returned) or at the memory limit (`RunBase.check_memory`);
   every episode's `EpisodeRecord` goes to the run's ``on_episode`` hook (the Rerun log is
   one). A Ctrl-C before a new run's first episode has ended stops at once (KeyboardInterrupt:
