@@ -17,8 +17,10 @@ verification):
    - ``GWS``: the grasp-wrench-space reward (hulls, ε);
    - ``Python``: everything else (the learners, the env, the loop).
 
-   cProfile slows Python code more than native code, so the Python share reads high; the
-   plain run's throughput is the figure to compare.
+   The profile counts this process's CPU time. cProfile slows Python code more than native
+   code, so the Python share reads high; the plain run's throughput is the figure to compare.
+   With ``--workers`` > 1 the physics runs in other processes and is missing from the
+   profile: profile with one worker.
 
     python scripts/bench/profile_search.py [--budget 3500] [--object mug] [--seed 0]
         [--workers 1] [--top 15]
@@ -122,7 +124,7 @@ def main() -> None:
             f"{physics / cpu:.1f} physics evaluations per CPU second"
         )
 
-    profile = cProfile.Profile()
+    profile = cProfile.Profile(time.process_time)  # CPU time: a busy machine shifts less
     summary, cpu = run_search(config, profile)
     stats = pstats.Stats(profile)
     print(f"profiled: {summary['physics_evaluations']} physics evaluations, {cpu:.1f} CPU s")
