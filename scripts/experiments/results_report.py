@@ -1,0 +1,457 @@
+"""The results report: every method on several objects, seeds and lattices; distinct grasps
+against physics evaluations and CPU seconds, held grasps after verification, and the paper's
+two figures (found grasps against episodes: cutoff against no cutoff; RL against brute force).
+Writes a Markdown report (default docs/results.md) and, with matplotlib installed
+(``pip install matplotlib``), its plots as SVG beside it.
+
+Each task (object, lattice, method, seed) runs in its own process, ``--jobs`` at a time, on
+one core (``workers = 1``), to ``--budget`` grasp trials. After every episode it records
+(grasp trials, physics evaluations, CPU seconds of the process), so every budget up to the
+run's is read off one run; then it verifies its grasps (lift and six-way hold, the default
+protocol). "Distinct" is GraspIt!'s rule (two grasps are the same when
+max(|dt| / maxRadius, 0.5 angle / pi) < 0.2), counted greedily in the order found; "held" are
+those of them that hold in all six directions. A finished task leaves OUT/TASK.json and is
+not run again, so an interrupted report goes on where it stopped (``--report-only`` writes
+the report from what is done).
+
+Lattices: ``default`` (1 cm / 30 deg / five spreads, `TrainConfig`'s) and ``coarse`` (2 cm /
+90 deg / three spreads, the paper's scale). Methods: every registered one (``dqn`` needs the
+``[deep]`` extra), plus ``td-lambda-nocut`` (the monolithic learner without the value cutoff,
+for the paper's first figure).
+
+    python scripts/experiments/results_report.py --objects mug phone box bottle \\
+        --seeds 0 1 2 --budget 10000 --jobs 2 --out runs/report
+    python scripts/experiments/results_report.py --quick --out runs/report-quick
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+LATTICES = {
+    "default": None,  # TrainConfig's grid
+    "coarse": {
+        "position_step": 0.02,
+        "angle_step_deg": 90.0,
+        "spread_levels_deg": [0.0, 90.0, 180.0],
+    },
+}
+METHODS = (
+    "cascade",
+    "td-lambda",
+    "td-lambda-nocut",
+    "brute-force",
+    "random",
+    "surface",
+    "annealing",
+    "dqn",
+)
+CHECKPOINTS = (500, 1000, 2000, 5000, 10_000)
+"""Physics evaluations at which the tables read the runs."""
+
+
+def task_name(obj: str, lattice: str, method: str, seed: int) -> str:
+    return f"{obj}-{lattice}-{method}-s{seed}"
+
+
+# -- one task, in its own process ---------------------------------------------------------------
+def run_task(obj: str, lattice: str, method: str, seed: int, budget: int, out: Path) -> None:
+    import dataclasses
+    import resource
+
+    from grasp_rl.core.configio import from_dict
+    from grasp_rl.graspset import load_h5, max_radius
+    from grasp_rl.graspset.cluster import graspit_distinct
+    from grasp_rl.training.config import ObjectConfig, TrainConfig
+    from grasp_rl.training.run import start_run
+    from grasp_rl.verify.verifier import verify_grasps
+
+    def cpu() -> float:
+        own = resource.getrusage(resource.RUSAGE_SELF)
+        return own.ru_utime + own.ru_stime
+
+    data: dict[str, Any] = {
+        "method": "td-lambda" if method == "td-lambda-nocut" else method,
+        "object": {"name": obj},
+        "budget": budget,
+        "seed": seed,
+        "episodes": budget * 50,
+        "workers": 1,
+    }
+    if LATTICES[lattice] is not None:
+        data["grid"] = LATTICES[lattice]
+    if method == "td-lambda-nocut":
+        data["agent"] = {"cutoff": False}
+    config = from_dict(TrainConfig, data)
+    config = dataclasses.replace(config, object=ObjectConfig(obj))
+    folder = out / task_name(obj, lattice, method, seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    trace: list[tuple[int, int, int, float]] = []  # episode, trials, physics, CPU s
+
+    def record(run, rec) -> None:
+        physics = sum(e.physics_evaluations for e in run._evaluators())
+        trace.append((rec.episode, run._grasp_trials(), physics, cpu() - start))
+
+    start = cpu()
+    run = start_run(config, folder, on_episode=record)
+    summary = run.run(progress=False).summary
+    search_cpu = cpu() - start
+    grasps = load_h5(folder / "grasps.h5")
+    t0 = cpu()
+    verified = verify_grasps(grasps, run.obj, workers=1).results if len(grasps) else {}
+    verify_cpu = cpu() - t0
+    radius = max_radius(run.obj.mesh, run.obj.com)
+    order = list(grasps)
+    transforms = [g.transform for g in order]
+    distinct = {int(i) for i in graspit_distinct(transforms, radius)} if order else set()
+    held = [
+        bool(verified[i].object_in_gripper == 1.0) if i in verified else False
+        for i in range(len(order))
+    ]
+    record_out = {
+        "task": task_name(obj, lattice, method, seed),
+        "object": obj,
+        "lattice": lattice,
+        "method": method,
+        "seed": seed,
+        "summary": summary,
+        "search_cpu_s": search_cpu,
+        "verify_cpu_s": verify_cpu,
+        "trace": trace,
+        "grasps": [
+            {
+                "trial": int(g.trial),
+                "episode": int(g.episode),
+                "distinct": i in distinct,
+                "held": held[i],
+            }
+            for i, g in enumerate(order)
+        ],
+    }
+    tmp = out / f".{record_out['task']}.json.tmp"
+    tmp.write_text(json.dumps(record_out) + "\n")
+    tmp.replace(out / f"{record_out['task']}.json")
+
+
+# -- reading the tasks -----------------------------------------------------------------------------
+def at_physics(task: dict, physics: int) -> dict[str, float] | None:
+    """Counts of `task` once it had spent `physics` evaluations (None: it never got there)."""
+    trace = task["trace"]
+    if not trace or trace[-1][2] < physics:
+        return None
+    row = next(r for r in trace if r[2] >= physics)
+    trials, cpu = row[1], row[3]
+    found = [g for g in task["grasps"] if g["trial"] <= trials]
+    return {
+        "stable": len(found),
+        "distinct": sum(g["distinct"] for g in found),
+        "held": sum(g["held"] for g in found),
+        "held_distinct": sum(g["held"] and g["distinct"] for g in found),
+        "cpu_s": cpu,
+        "trials": trials,
+    }
+
+
+def mean_spread(values: list[float]) -> str:
+    if not values:
+        return "—"
+    mean = sum(values) / len(values)
+    if len(values) == 1:
+        return f"{mean:.0f}"
+    sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (len(values) - 1))
+    return f"{mean:.0f} ± {sd:.0f}"
+
+
+def load_tasks(out: Path) -> list[dict]:
+    return [json.loads(p.read_text()) for p in sorted(out.glob("*.json"))]
+
+
+def tables(tasks: list[dict]) -> list[str]:
+    lines: list[str] = []
+    groups = sorted({(t["object"], t["lattice"]) for t in tasks})
+    for obj, lattice in groups:
+        mine = [t for t in tasks if t["object"] == obj and t["lattice"] == lattice]
+        seeds = sorted({t["seed"] for t in mine})
+        lines += [
+            f"### {obj}, {lattice} lattice ({len(seeds)} seed{'s' if len(seeds) > 1 else ''})",
+            "",
+            "GraspIt!-distinct grasps (held in all six among them) at each budget of physics "
+            "evaluations, and at the end of the run; mean ± standard deviation over seeds; CPU "
+            "seconds of the search to the end of the run.",
+            "",
+        ]
+        reached = [c for c in CHECKPOINTS if any(at_physics(t, c) for t in mine)]
+        columns = [f"{c:,} evals" for c in reached]
+        columns += ["end of run: distinct (held)", "physics evals", "CPU s", "distinct / CPU min"]
+        head = "| method | " + " | ".join(columns) + " |"
+        lines += [head, "|---" * (len(reached) + 5) + "|"]
+        for method in METHODS:
+            runs = [t for t in mine if t["method"] == method]
+            if not runs:
+                continue
+            cells = []
+            last = None
+            for c in reached:
+                points = [p for p in (at_physics(t, c) for t in runs) if p is not None]
+                if len(points) < len(runs):
+                    cells.append("—")
+                    continue
+                last = points
+                cells.append(
+                    f"{mean_spread([p['distinct'] for p in points])} "
+                    f"({mean_spread([p['held_distinct'] for p in points])})"
+                )
+            distinct = [sum(g["distinct"] for g in t["grasps"]) for t in runs]
+            held = [sum(g["distinct"] and g["held"] for g in t["grasps"]) for t in runs]
+            cells.append(f"{mean_spread(distinct)} ({mean_spread(held)})")
+            cells.append(mean_spread([t["summary"]["physics_evaluations"] for t in runs]))
+            ends = [
+                {"distinct": sum(g["distinct"] for g in t["grasps"]), "cpu_s": t["search_cpu_s"]}
+                for t in runs
+            ]
+            last = ends
+            cpu = mean_spread([p["cpu_s"] for p in last]) if last else "—"
+            rate = (
+                mean_spread([60 * p["distinct"] / max(p["cpu_s"], 1e-9) for p in last])
+                if last
+                else "—"
+            )
+            lines.append(f"| {method} | " + " | ".join(cells) + f" | {cpu} | {rate} |")
+        lines.append("")
+    return lines
+
+
+def ratios(tasks: list[dict]) -> list[str]:
+    """Cascade / method in distinct grasps per physics evaluation and per CPU second, at the
+    end of each run, default lattice, per object (mean over seeds of the ratio of means)."""
+    lines = [
+        "| object | method | cascade ÷ method, distinct per physics evaluation | per CPU second |",
+        "|---|---|---|---|",
+    ]
+    for obj in sorted({t["object"] for t in tasks}):
+        mine = [t for t in tasks if t["object"] == obj and t["lattice"] == "default"]
+
+        def rate(method: str, key: str, mine: list[dict] = mine) -> float | None:
+            runs = [t for t in mine if t["method"] == method]
+            if not runs:
+                return None
+            d = sum(sum(g["distinct"] for g in t["grasps"]) for t in runs)
+            cost = sum(
+                t["summary"]["physics_evaluations"] if key == "physics" else t["search_cpu_s"]
+                for t in runs
+            )
+            return d / max(cost, 1e-9)
+
+        ref_p, ref_c = rate("cascade", "physics"), rate("cascade", "cpu")
+        if ref_p is None:
+            continue
+        for method in METHODS[1:]:
+            p, c = rate(method, "physics"), rate(method, "cpu")
+            if p is None:
+                continue
+            fp = f"{ref_p / p:.1f}" if p else "∞"
+            fc = f"{ref_c / c:.1f}" if c else "∞"
+            lines.append(f"| {obj} | {method} | {fp} | {fc} |")
+    return lines
+
+
+def plots(tasks: list[dict], folder: Path) -> list[str]:
+    """SVG plots beside the report (matplotlib); the Markdown lines that show them."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return [
+            "(No plots: matplotlib is not installed; `pip install matplotlib` and run again.)",
+            "",
+        ]
+    folder.mkdir(parents=True, exist_ok=True)
+    shown = []
+    for obj in sorted({t["object"] for t in tasks}):
+        for lattice in ("default", "coarse"):
+            mine = [t for t in tasks if t["object"] == obj and t["lattice"] == lattice]
+            if not mine:
+                continue
+            fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+            for method in METHODS:
+                runs = [t for t in mine if t["method"] == method]
+                if not runs:
+                    continue
+                t = runs[0]  # first seed: one curve per method
+                xs, ys, cs = [], [], []
+                distinct_trials = sorted(g["trial"] for g in t["grasps"] if g["distinct"])
+                k = 0
+                for _, trials, physics, cpu in t["trace"]:
+                    while k < len(distinct_trials) and distinct_trials[k] <= trials:
+                        k += 1
+                    xs.append(physics)
+                    cs.append(cpu)
+                    ys.append(k)
+                axes[0].plot(xs, ys, label=method)
+                axes[1].plot(cs, ys, label=method)
+            axes[0].set_xlabel("physics evaluations")
+            axes[1].set_xlabel("CPU seconds of the search")
+            for ax in axes:
+                ax.set_ylabel("GraspIt!-distinct grasps")
+                ax.grid(alpha=0.3)
+            axes[0].legend(fontsize=8)
+            fig.suptitle(f"{obj}, {lattice} lattice, seed {mine[0]['seed']}")
+            fig.tight_layout()
+            name = f"distinct-{obj}-{lattice}.svg"
+            fig.savefig(folder / name)
+            plt.close(fig)
+            shown.append(f"![{obj}, {lattice} lattice]({folder.name}/{name})")
+    # The paper's two figures: found grasps against episodes, on the coarse lattice.
+    for title, methods, name in (
+        (
+            "found grasps against episodes: value cutoff and none",
+            ("td-lambda", "td-lambda-nocut"),
+            "paper-cutoff",
+        ),
+        (
+            "found grasps against episodes: RL and brute force",
+            ("td-lambda", "cascade", "brute-force"),
+            "paper-rl-vs-brute",
+        ),
+    ):
+        objs = sorted(
+            {t["object"] for t in tasks if t["lattice"] == "coarse" and t["method"] in methods}
+        )
+        if not objs:
+            continue
+        fig, axes = plt.subplots(1, len(objs), figsize=(5.5 * len(objs), 4), squeeze=False)
+        for ax, obj in zip(axes[0], objs, strict=True):
+            for method in methods:
+                runs = [
+                    t
+                    for t in tasks
+                    if t["object"] == obj and t["lattice"] == "coarse" and t["method"] == method
+                ]
+                if not runs:
+                    continue
+                t = runs[0]
+                episodes = sorted(g["episode"] for g in t["grasps"])
+                ax.step(episodes, range(1, len(episodes) + 1), where="post", label=method)
+            ax.set_xlabel("episodes")
+            ax.set_ylabel("stable grasps found")
+            ax.set_title(obj)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.suptitle(title)
+        fig.tight_layout()
+        fig.savefig(folder / f"{name}.svg")
+        plt.close(fig)
+        shown.append(f"![{title}]({folder.name}/{name}.svg)")
+    return [*shown, ""]
+
+
+def write_report(tasks: list[dict], path: Path, command: str) -> None:
+    objects = sorted({t["object"] for t in tasks})
+    seeds = sorted({t["seed"] for t in tasks})
+    budgets = sorted({t["summary"]["grasp_trials"] for t in tasks})
+    lines = [
+        "# Results",
+        "",
+        "Written by `scripts/experiments/results_report.py` (its docstring says what is run and "
+        "how it is counted) with:",
+        "",
+        f"    {command}",
+        "",
+        f"Objects: {', '.join(objects)}; seeds: {', '.join(map(str, seeds))}; up to "
+        f"{max(budgets):,} grasp trials per run; {len(tasks)} runs. Every run on one core; "
+        "CPU seconds are the run's own process, on a shared machine.",
+        "",
+        "## Distinct grasps by budget",
+        "",
+        *tables(tasks),
+        "## The cascade against each method (default lattice, end of each run)",
+        "",
+        *ratios(tasks),
+        "",
+        "## Plots",
+        "",
+        *plots(tasks, path.parent / "results"),
+    ]
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(path)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--objects", nargs="+", default=["mug", "phone", "box", "bottle"])
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--lattices", nargs="+", default=list(LATTICES), choices=list(LATTICES))
+    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    parser.add_argument("--budget", type=int, default=10_000, help="grasp trials per run")
+    parser.add_argument("--jobs", type=int, default=1, help="runs at the same time")
+    parser.add_argument("--out", type=Path, default=Path("runs/report"))
+    parser.add_argument("--report", type=Path, default=Path("docs/results.md"))
+    parser.add_argument("--quick", action="store_true", help="mug and phone, seed 0, 2000 trials")
+    parser.add_argument("--report-only", action="store_true", help="write the report, run nothing")
+    parser.add_argument("--task", nargs=4, help=argparse.SUPPRESS)  # a child: one task
+    args = parser.parse_args()
+    if args.quick:
+        args.objects, args.seeds, args.budget = ["mug", "phone"], [0], 2000
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.task:
+        obj, lattice, method, seed = args.task
+        run_task(obj, lattice, method, int(seed), args.budget, args.out)
+        return
+    if "dqn" in args.methods:
+        try:
+            import torch  # noqa: F401
+        except ImportError:
+            print("dqn left out: torch is not installed (pip install -e '.[deep]')", flush=True)
+            args.methods = [m for m in args.methods if m != "dqn"]
+    todo = [
+        (o, lat, m, s)
+        for o in args.objects
+        for lat in args.lattices
+        for m in args.methods
+        for s in args.seeds
+        if not (args.out / f"{task_name(o, lat, m, s)}.json").exists()
+    ]
+    total = len(todo)
+    running: list[tuple[tuple, subprocess.Popen, float]] = []
+    done = 0
+    while not args.report_only and (todo or running):
+        while todo and len(running) < args.jobs:
+            task = todo.pop(0)
+            log = open(args.out / f"{task_name(*task)}.log", "w")
+            child = [sys.executable, __file__, "--budget", str(args.budget), "--out", str(args.out)]
+            proc = subprocess.Popen([*child, "--task", *map(str, task)], stdout=log, stderr=log)
+            running.append((task, proc, time.perf_counter()))
+        for item in list(running):
+            task, proc, started = item
+            if proc.poll() is not None:
+                running.remove(item)
+                done += 1
+                status = (
+                    "done" if proc.returncode == 0 else f"FAILED (exit {proc.returncode}, see log)"
+                )
+                print(
+                    f"[{done}/{total}] {task_name(*task)}: {status} in "
+                    f"{time.perf_counter() - started:.0f} s",
+                    flush=True,
+                )
+        time.sleep(0.5)
+    tasks = load_tasks(args.out)
+    if not tasks:
+        sys.exit("no finished runs to report")
+    command = "python scripts/experiments/results_report.py " + " ".join(sys.argv[1:])
+    write_report(tasks, args.report, command)
+    print(f"wrote {args.report} from {len(tasks)} runs", flush=True)
+
+
+if __name__ == "__main__":
+    main()
