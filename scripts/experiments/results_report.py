@@ -17,7 +17,8 @@ the report from what is done).
 Lattices: ``default`` (1 cm / 30 deg / five spreads, `TrainConfig`'s) and ``coarse`` (2 cm /
 90 deg / three spreads, the paper's scale). Methods: every registered one (``dqn`` needs the
 ``[deep]`` extra), plus ``td-lambda-nocut`` (the monolithic learner without the value cutoff,
-for the paper's first figure).
+for the paper's first figure). The continuous-pose methods (surface, annealing) do not use
+the lattice and run under ``default`` only.
 
     python scripts/experiments/results_report.py --objects mug phone box bottle \\
         --seeds 0 1 2 --budget 10000 --jobs 2 --out runs/report
@@ -53,6 +54,9 @@ METHODS = (
     "annealing",
     "dqn",
 )
+CONTINUOUS = ("surface", "annealing")
+"""Methods in continuous poses: the lattice does not change them, so they run on the default
+one only."""
 CHECKPOINTS = (500, 1000, 2000, 5000, 10_000)
 """Physics evaluations at which the tables read the runs."""
 
@@ -420,6 +424,7 @@ def main() -> None:
         for m in args.methods
         for s in args.seeds
         if not (args.out / f"{task_name(o, lat, m, s)}.json").exists()
+        and not (lat != "default" and m in CONTINUOUS)
     ]
     total = len(todo)
     running: list[tuple[tuple, subprocess.Popen, float]] = []
