@@ -46,8 +46,10 @@ class Evaluation:
 
     @property
     def stable(self) -> bool:
-        """A grasp with force closure (epsilon > 0): one the search is looking for."""
-        return self.epsilon > 0.0
+        """A grasp the reward rule calls stable (outcome ``"closure"``: epsilon > 0 and the
+        rule's minimums met, so its reward is its quality term): one the search is looking
+        for. A ``"weak"`` grasp keeps its epsilon here but is not stable."""
+        return self.epsilon > 0.0 and self.terms.get("quality", 0.0) > 0.0
 
 
 @dataclass
@@ -230,6 +232,7 @@ def score_outcome(
         center=obj.com,
         torque_scale=obj.torque_scale,
         collision=outcome.collision,
+        links=[c.link for c in outcome.contacts],
         config=config,
     )
 

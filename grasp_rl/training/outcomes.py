@@ -3,7 +3,8 @@
 Each trial is one of `OUTCOMES`, read from the `Evaluation` that ends an episode (every
 method's `EpisodeRecord` carries it): ``collision`` (the open hand was in the object or the
 table), ``miss`` (fewer than two contacts, physics or prescreen), ``no_force_closure``
-(contacts, epsilon = 0) and ``stable`` (epsilon > 0). A run that finds no grasp then says why.
+(contacts, epsilon = 0, or a *weak* grasp: epsilon below the reward rule's minimum) and
+``stable`` (what the reward rule calls stable). A run that finds no grasp then says why.
 The counts sum to the run's grasp trials; the summaries add ``held``, how many of the grasps
 found hold in all six directions once `grasp-rl verify` has tested them (None before).
 """

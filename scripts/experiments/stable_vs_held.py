@@ -7,7 +7,9 @@ on all cores. Reported: the grasps, those holding in all six directions and thei
 CPU time of search and verification and held grasps per CPU-minute; then, for each threshold,
 the grasps a rule "ε >= t" or "contacts >= k" would keep, how many of those hold, and the
 share. The rules are applied to the grasps found, not fed back into the search's reward, so
-they show which grasps a rule would drop, not what a search under the rule would find.
+they show which grasps a rule would drop, not what a search under the rule would find (that
+is `stable_rule.py measure`). The search runs under `--min-epsilon` (default 0, the paper's
+rule, where every ε > 0 is stable; the reward's own default is `RewardConfig.min_epsilon`).
 
     python scripts/experiments/stable_vs_held.py --objects mug phone --budget 1000 --out /tmp/x
 """
@@ -53,10 +55,16 @@ def _row(name: str, kept: list[Grasp]) -> dict:
     return {"rule": name, "kept": len(kept), "held": held, "share": share}
 
 
-def measure(name: str, budget: int, seed: int, samples: int, out: Path) -> dict:
+def measure(
+    name: str, budget: int, seed: int, samples: int, out: Path, min_epsilon: float = 0.0
+) -> dict:
     # The trial budget ends the run, as in `grasp-rl bench`.
     base = TrainConfig(budget=budget, episodes=budget * 50, seed=seed, checkpoint_every=10**9)
-    config = replace(base, object=replace(base.object, name=name))
+    config = replace(
+        base,
+        object=replace(base.object, name=name),
+        reward=replace(base.reward, min_epsilon=min_epsilon),
+    )
     run_dir = out / f"{name}-b{budget}-s{seed}"
     run_dir.mkdir(parents=True, exist_ok=True)
     cpu0, t0 = _cpu_s(), time.perf_counter()
@@ -114,11 +122,12 @@ def main() -> None:
     parser.add_argument("--budget", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--robust-samples", type=int, default=0)
+    parser.add_argument("--min-epsilon", type=float, default=0.0)
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     results = [
-        measure(name, args.budget, args.seed, args.robust_samples, args.out)
+        measure(name, args.budget, args.seed, args.robust_samples, args.out, args.min_epsilon)
         for name in args.objects
     ]
     (args.out / "stable_vs_held.json").write_text(json.dumps(results, indent=2) + "\n")

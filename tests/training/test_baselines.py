@@ -20,6 +20,7 @@ from grasp_rl.objects import load_object
 from grasp_rl.search.baselines.annealing import AnnealingConfig
 from grasp_rl.search.evaluation import score_outcome
 from grasp_rl.search.grid import GridConfig
+from grasp_rl.search.reward import RewardConfig
 from grasp_rl.sim.executor import GraspExecutor
 from grasp_rl.training import rundir
 from grasp_rl.training.config import ObjectConfig, TrainConfig
@@ -191,7 +192,12 @@ def test_random_drawn_to_the_end_tries_exactly_the_cells_brute_force_sweeps(tmp_
     found = {}
     for method in ("random", "brute-force"):
         (tmp_path / method).mkdir()
-        run = start_run(config(method, grid=small, budget=None), tmp_path / method)
+        # Every grasp on this coarse lattice is weak (epsilon < 0.0075): the paper's rule
+        # (no minimum epsilon) keeps them, so that there are grasps to compare.
+        paper_rule = RewardConfig(min_epsilon=0.0)
+        run = start_run(
+            config(method, grid=small, budget=None, reward=paper_rule), tmp_path / method
+        )
         summary = run.run(progress=False).summary
         assert summary["completed"] and summary["status"] == "finished"
         found[method] = (summary["grasp_trials"], {g.state for g in run.grasp_set})
