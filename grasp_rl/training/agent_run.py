@@ -7,20 +7,30 @@ from pathlib import Path
 from typing import Any
 
 from grasp_rl.agents.protocol import Agent, TableStats
-from grasp_rl.agents.tabular import TabularAgent
+from grasp_rl.agents.tabular import TabularAgent, TabularOptions
 from grasp_rl.env import GraspSearchEnv
 from grasp_rl.graspset import GraspSet, load_h5
 from grasp_rl.objects.model import GraspObject
+from grasp_rl.search.baselines.uniform import CellIndex, CellSampler
 from grasp_rl.search.evaluation import GraspEvaluator
+from grasp_rl.search.grid import Cell
 from grasp_rl.training import rundir
 from grasp_rl.training.config import TrainConfig
 from grasp_rl.training.loop import EpisodeRecord, agent_episode
 from grasp_rl.training.run import EpisodeHook, RunBase
 
 
-def tabular_agent(env: GraspSearchEnv, config: TrainConfig, seed: int) -> TabularAgent:
-    """The ``td-lambda`` method's agent: TD(λ) over whole cells, cutoff on the grasp."""
-    return TabularAgent(env.action_space.n, {env.grasp_action}, config.agent, seed=seed)
+def tabular_agent(
+    env: GraspSearchEnv, config: TrainConfig, seed: int, options: TabularOptions | None = None
+) -> TabularAgent:
+    """The ``td-lambda`` method's agent: TD(λ) over whole cells, cutoff on the grasp;
+    `options`: its remedies for large lattices (`TabularOptions`; default: the config's
+    ``tabular`` section where it has one, else none)."""
+    if options is None:
+        options = getattr(config, "tabular", None)
+    return TabularAgent(
+        env.action_space.n, {env.grasp_action}, config.agent, seed=seed, options=options
+    )
 
 
 class AgentRun(RunBase):
@@ -42,6 +52,8 @@ class AgentRun(RunBase):
             self.obj, config=config.env, grid_config=config.grid, reward_config=config.reward
         )
         self.agent: Agent = self.method.agent_factory()(self.env, config, config.seed)
+        self._cells: CellIndex | None = None
+        self._sampler: CellSampler | None = None
 
     @property
     def grasp_set(self) -> GraspSet:
@@ -50,7 +62,9 @@ class AgentRun(RunBase):
     def run_episode(self) -> EpisodeRecord:
         env = self.env
         first = self.episodes_done == 0
-        result = agent_episode(env, self.agent, seed=self.config.seed if first else None)
+        result = agent_episode(
+            env, self.agent, seed=self.config.seed if first else None, options=self._options()
+        )
         self.episodes_done += 1
         if result.evaluation is not None:
             self._curve_point()
@@ -69,6 +83,27 @@ class AgentRun(RunBase):
             outcome=result.outcome,
             series=self._series(),
         )
+
+    def _options(self) -> dict[str, Any] | None:
+        """The agent's optional ``episode_options(random_cell)`` for the env's reset (e.g. a
+        start cell, `TabularAgent.episode_options`); None: an approach pose."""
+        options = getattr(self.agent, "episode_options", None)
+        return options(self._random_cell) if options is not None else None
+
+    def _random_cell(self) -> Cell | None:
+        """A uniformly random allowed cell of the lattice, without replacement (the random
+        baseline's draw, its own stream from the seed); None once every cell was drawn."""
+        if self._sampler is None:
+            self._cells = CellIndex(self.env.grid)
+            self._sampler = CellSampler(len(self._cells), self.config.seed)
+        reachable_only = self.env.config.reachable_only
+        while not self._sampler.exhausted:
+            index = self._sampler.draw()
+            assert index is not None
+            cell = self._cells.cell(index)
+            if self.env.evaluator.allowed(cell, reachable_only=reachable_only):
+                return cell
+        return None
 
     def _series(self) -> dict[str, float]:
         """The agent's optional ``episode_series()`` (`grasp_rl.agents.protocol`)."""
@@ -94,8 +129,15 @@ class AgentRun(RunBase):
         return self.agent.counters()
 
     def _state(self) -> dict[str, Any]:
-        return {"agent": self.agent.state_dict(), "env": self.env.state_dict()}
+        state = {"agent": self.agent.state_dict(), "env": self.env.state_dict()}
+        if self._sampler is not None:  # only runs with exploring starts have one
+            state["random_starts"] = self._sampler.state_dict()
+        return state
 
     def _load_state(self, state: dict[str, Any]) -> None:
         self.agent.load_state_dict(state["agent"])
         self.env.load_state_dict(state["env"], load_h5(self.run_dir / rundir.GRASPS))
+        if "random_starts" in state:
+            self._cells = CellIndex(self.env.grid)
+            self._sampler = CellSampler(len(self._cells), self.config.seed)
+            self._sampler.load_state_dict(state["random_starts"])

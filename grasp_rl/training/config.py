@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from grasp_rl.agents import EpsilonSchedule, TDLambdaConfig
 from grasp_rl.agents.deep.config import DQNConfig
+from grasp_rl.agents.tabular import TabularOptions
 from grasp_rl.core.cores import available_cores
 from grasp_rl.core.errors import ConfigError
 from grasp_rl.env import EnvConfig
@@ -103,6 +104,13 @@ def default_grid() -> GridConfig:
     )
 
 
+REMEDIED_TABULAR = TabularOptions(
+    move_reward=-0.1, grasp_start_p=0.9, start_at_contacts=True, random_start_p=0.5
+)
+"""The ``td-lambda`` remedies that found the most grasps on the default lattice (mug: 1 -> 335
+stable grasps in 2000 trials; docs/results_monolithic.md)."""
+
+
 def default_agent() -> TDLambdaConfig:
     """Hyperparameters that find grasps on the built-ins within the default budget."""
     return TDLambdaConfig(
@@ -146,6 +154,12 @@ class TrainConfig:
     """Settings of the ``surface`` baseline: stand-off range, spread resolution."""
     annealing: AnnealingConfig = field(default_factory=AnnealingConfig)
     """Settings of the ``annealing`` baseline: GraspIt!'s schedule, steps per run, best list."""
+    tabular: TabularOptions = field(default_factory=lambda: REMEDIED_TABULAR)
+    """Remedies of the ``td-lambda`` method on large lattices (grasp_rl.agents.tabular,
+    docs/results_monolithic.md): by default a step cost and episodes that start at the grasps
+    (until the first one: at the contacts) found so far or at random allowed cells; every
+    option off (``[tabular]`` move_reward = 0, grasp_start_p = 0, start_at_contacts = false,
+    random_start_p = 0) gives the paper's plain learner."""
     dqn: DQNConfig = field(default_factory=DQNConfig)
     """Settings of the ``dqn`` method (deep Q-learner, torch): network, replay, ε, ``init``."""
 

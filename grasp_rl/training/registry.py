@@ -115,7 +115,7 @@ register(
         "one TD(lambda) learner over whole lattice cells, value cutoff (the paper's baseline)",
         "grasp_rl.training.agent_run:AgentRun",
         agent="grasp_rl.training.agent_run:tabular_agent",
-        sections=("agent",),
+        sections=("agent", "tabular"),
         uses_cutoff=True,
     )
 )
