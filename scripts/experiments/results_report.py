@@ -16,9 +16,11 @@ the report from what is done).
 
 Lattices: ``default`` (1 cm / 30 deg / five spreads, `TrainConfig`'s) and ``coarse`` (2 cm /
 90 deg / three spreads, the paper's scale). Methods: every registered one (``dqn`` needs the
-``[deep]`` extra), plus ``td-lambda-nocut`` (the monolithic learner without the value cutoff,
-for the paper's first figure). The continuous-pose methods (surface, annealing) do not use
-the lattice and run under ``default`` only.
+``[deep]`` extra; ``td-lambda`` with its default remedies, `[tabular]`), plus
+``td-lambda-plain`` (the paper's monolithic learner, no remedies) and
+``td-lambda-plain-nocut`` (the same without the value cutoff), for the paper's figures.
+The continuous-pose methods (surface, annealing) do not use the lattice and run under
+``default`` only.
 
     python scripts/experiments/results_report.py --objects mug phone box bottle \\
         --seeds 0 1 2 --budget 10000 --jobs 2 --out runs/report
@@ -47,7 +49,8 @@ LATTICES = {
 METHODS = (
     "cascade",
     "td-lambda",
-    "td-lambda-nocut",
+    "td-lambda-plain",
+    "td-lambda-plain-nocut",
     "brute-force",
     "random",
     "surface",
@@ -82,7 +85,7 @@ def run_task(obj: str, lattice: str, method: str, seed: int, budget: int, out: P
         return own.ru_utime + own.ru_stime
 
     data: dict[str, Any] = {
-        "method": "td-lambda" if method == "td-lambda-nocut" else method,
+        "method": "td-lambda" if method.startswith("td-lambda") else method,
         "object": {"name": obj},
         "budget": budget,
         "seed": seed,
@@ -91,7 +94,14 @@ def run_task(obj: str, lattice: str, method: str, seed: int, budget: int, out: P
     }
     if LATTICES[lattice] is not None:
         data["grid"] = LATTICES[lattice]
-    if method == "td-lambda-nocut":
+    if method.startswith("td-lambda-plain"):  # the paper's learner: no remedies
+        data["tabular"] = {
+            "move_reward": 0.0,
+            "grasp_start_p": 0.0,
+            "start_at_contacts": False,
+            "random_start_p": 0.0,
+        }
+    if method.endswith("-nocut"):
         data["agent"] = {"cutoff": False}
     config = from_dict(TrainConfig, data)
     config = dataclasses.replace(config, object=ObjectConfig(obj))
@@ -318,12 +328,12 @@ def plots(tasks: list[dict], folder: Path) -> list[str]:
     for title, methods, name in (
         (
             "found grasps against episodes: value cutoff and none",
-            ("td-lambda", "td-lambda-nocut"),
+            ("td-lambda-plain", "td-lambda-plain-nocut"),
             "paper-cutoff",
         ),
         (
             "found grasps against episodes: RL and brute force",
-            ("td-lambda", "cascade", "brute-force"),
+            ("td-lambda-plain", "td-lambda", "cascade", "brute-force"),
             "paper-rl-vs-brute",
         ),
     ):
