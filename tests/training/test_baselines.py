@@ -152,8 +152,7 @@ def _first_pose(run) -> np.ndarray:
 def test_the_grasps_of_a_baseline_re_simulate(method, finished):
     folder, _ = finished[method]
     grasps = load_h5(folder / rundir.GRASPS)
-    if not len(grasps):
-        pytest.skip(f"{method} found no grasp in {BUDGET[method]} trials on the cylinder")
+    assert len(grasps), f"{method} found no grasp in {BUDGET[method]} trials on the cylinder"
     obj = load_object("cylinder")
     executor = GraspExecutor(obj)
     for g in grasps:
