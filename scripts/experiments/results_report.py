@@ -60,6 +60,10 @@ METHODS = (
 CONTINUOUS = ("surface", "annealing")
 """Methods in continuous poses: the lattice does not change them, so they run on the default
 one only."""
+EPISODES_PER_TRIAL = 5
+"""Episodes a run may take per grasp trial of its budget: a learner that circles without
+grasping (the plain monolithic one on a small lattice, once its grasps are cut off) stops
+there, at the trials it reached."""
 CHECKPOINTS = (500, 1000, 2000, 5000, 10_000)
 """Physics evaluations at which the tables read the runs."""
 
@@ -89,7 +93,7 @@ def run_task(obj: str, lattice: str, method: str, seed: int, budget: int, out: P
         "object": {"name": obj},
         "budget": budget,
         "seed": seed,
-        "episodes": budget * 50,
+        "episodes": budget * EPISODES_PER_TRIAL,
         "workers": 1,
     }
     if LATTICES[lattice] is not None:
