@@ -372,7 +372,7 @@ def plots(tasks: list[dict], folder: Path) -> list[str]:
     return [*shown, ""]
 
 
-def write_report(tasks: list[dict], path: Path, command: str) -> None:
+def write_report(tasks: list[dict], path: Path, command: str, note: str = "") -> None:
     objects = sorted({t["object"] for t in tasks})
     seeds = sorted({t["seed"] for t in tasks})
     budgets = sorted({t["summary"]["grasp_trials"] for t in tasks})
@@ -388,6 +388,7 @@ def write_report(tasks: list[dict], path: Path, command: str) -> None:
         f"{max(budgets):,} grasp trials per run; {len(tasks)} runs. Every run on one core; "
         "CPU seconds are the run's own process, on a shared machine.",
         "",
+        *([note, ""] if note else []),
         "## Distinct grasps by budget",
         "",
         *tables(tasks),
@@ -416,6 +417,7 @@ def main() -> None:
     parser.add_argument("--report", type=Path, default=Path("docs/results.md"))
     parser.add_argument("--quick", action="store_true", help="mug and phone, seed 0, 2000 trials")
     parser.add_argument("--report-only", action="store_true", help="write the report, run nothing")
+    parser.add_argument("--note", default="", help="a paragraph for the top of the report")
     parser.add_argument("--task", nargs=4, help=argparse.SUPPRESS)  # a child: one task
     args = parser.parse_args()
     if args.quick:
@@ -467,8 +469,9 @@ def main() -> None:
     tasks = load_tasks(args.out)
     if not tasks:
         sys.exit("no finished runs to report")
-    command = "python scripts/experiments/results_report.py " + " ".join(sys.argv[1:])
-    write_report(tasks, args.report, command)
+    shown = [a for a in sys.argv[1:] if a != args.note]  # the note is not part of the command
+    command = "python scripts/experiments/results_report.py " + " ".join(shown)
+    write_report(tasks, args.report, command, args.note)
     print(f"wrote {args.report} from {len(tasks)} runs", flush=True)
 
 
