@@ -469,7 +469,10 @@ def main() -> None:
     tasks = load_tasks(args.out)
     if not tasks:
         sys.exit("no finished runs to report")
-    shown = [a for a in sys.argv[1:] if a != args.note]  # the note is not part of the command
+    shown = list(sys.argv[1:])
+    if "--note" in shown:  # the note is not part of the command
+        i = shown.index("--note")
+        del shown[i : i + 2]
     command = "python scripts/experiments/results_report.py " + " ".join(shown)
     write_report(tasks, args.report, command, args.note)
     print(f"wrote {args.report} from {len(tasks)} runs", flush=True)
