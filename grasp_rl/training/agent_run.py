@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from grasp_rl.agents.protocol import Agent, TableStats
-from grasp_rl.agents.tabular import TabularAgent, TabularOptions
+from grasp_rl.agents.tabular import TabularAgent
 from grasp_rl.env import GraspSearchEnv
 from grasp_rl.graspset import GraspSet, load_h5
 from grasp_rl.objects.model import GraspObject
@@ -20,14 +20,10 @@ from grasp_rl.training.loop import EpisodeRecord, agent_episode
 from grasp_rl.training.run import EpisodeHook, RunBase
 
 
-def tabular_agent(
-    env: GraspSearchEnv, config: TrainConfig, seed: int, options: TabularOptions | None = None
-) -> TabularAgent:
-    """The ``td-lambda`` method's agent: TD(λ) over whole cells, cutoff on the grasp;
-    `options`: its remedies for large lattices (`TabularOptions`; default: the config's
-    ``tabular`` section where it has one, else none)."""
-    if options is None:
-        options = getattr(config, "tabular", None)
+def tabular_agent(env: GraspSearchEnv, config: TrainConfig, seed: int) -> TabularAgent:
+    """The ``td-lambda`` method's agent: TD(λ) over whole cells, cutoff on the grasp, with the
+    remedies for large lattices of the config's ``tabular`` section (`TabularOptions`)."""
+    options = config.tabular
     return TabularAgent(
         env.action_space.n, {env.grasp_action}, config.agent, seed=seed, options=options
     )

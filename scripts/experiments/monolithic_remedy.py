@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import functools
 import json
 import statistics
 import sys
@@ -53,7 +52,6 @@ from grasp_rl.agents.tabular import TabularOptions
 from grasp_rl.core.configio import load_toml
 from grasp_rl.objects import load_object
 from grasp_rl.search.grid import GridConfig
-from grasp_rl.training import agent_run, registry
 from grasp_rl.training.config import ObjectConfig, TrainConfig
 from grasp_rl.training.outcomes import outcome_of
 from grasp_rl.training.run import start_run
@@ -203,13 +201,8 @@ def run_one(
     records: list[Any] = []
     with tempfile.TemporaryDirectory() as tmp:
         cpu, started = time.process_time(), time.perf_counter()
-        plain = registry.get("td-lambda")
-        factory = functools.partial(agent_run.tabular_agent, options=options)
-        registry.register(dataclasses.replace(plain, agent=factory), replace=True)
-        try:
-            run = start_run(config, Path(tmp), on_episode=lambda run, rec: records.append(rec))
-        finally:
-            registry.register(plain, replace=True)
+        config = dataclasses.replace(config, tabular=options)
+        run = start_run(config, Path(tmp), on_episode=lambda run, rec: records.append(rec))
         summary = run.run(progress=False).summary
         summary["cpu_s"] = round(time.process_time() - cpu, 1)
         summary["wall_s"] = round(time.perf_counter() - started, 1)

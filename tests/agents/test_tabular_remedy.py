@@ -33,6 +33,34 @@ def stable(cell: int):
     return SimpleNamespace(cell=key(cell), stable=True)
 
 
+def remedied_config(options: TabularOptions, *, episodes: int, seed: int):
+    """A td-lambda run on the cylinder's coarse lattice with the remedies `options`."""
+    from grasp_rl.search.grid import GridConfig
+    from grasp_rl.training.config import ObjectConfig, TrainConfig
+
+    return TrainConfig(
+        method="td-lambda",
+        object=ObjectConfig(name="cylinder"),
+        grid=GridConfig(),
+        episodes=episodes,
+        seed=seed,
+        checkpoint_every=10**6,
+        budget=None,
+        tabular=options,
+    )
+
+
+def recorded_run(config, folder):
+    """The finished run of `config` in `folder` and the records of its episodes."""
+    from grasp_rl.training.run import start_run
+
+    folder.mkdir(exist_ok=True)
+    records = []
+    run = start_run(config, folder, on_episode=lambda run, rec: records.append(rec))
+    run.run(progress=False)
+    return run, records
+
+
 def test_options_are_checked():
     with pytest.raises(ConfigError, match="backstep_reward"):
         TabularOptions(backstep_reward=0.5)
@@ -141,32 +169,8 @@ def test_episodes_start_at_found_grasps_with_the_given_probability():
 @pytest.mark.slow
 def test_a_run_starts_its_episodes_at_its_grasps(tmp_path):
     """With ``grasp_start_p = 1`` every episode after the first stable grasp starts at one."""
-    import functools
-
-    from grasp_rl.search.grid import GridConfig
-    from grasp_rl.training import agent_run, registry
-    from grasp_rl.training.config import ObjectConfig, TrainConfig
-    from grasp_rl.training.run import start_run
-
-    config = TrainConfig(
-        method="td-lambda",
-        object=ObjectConfig(name="cylinder"),
-        grid=GridConfig(),
-        episodes=80,
-        seed=3,
-        checkpoint_every=10**6,
-        budget=None,
-    )
-    plain = registry.get("td-lambda")
-    options = TabularOptions(grasp_start_p=1.0)
-    factory = functools.partial(agent_run.tabular_agent, options=options)
-    registry.register(replace(plain, agent=factory), replace=True)
-    records = []
-    try:
-        run = start_run(config, tmp_path, on_episode=lambda run, rec: records.append(rec))
-        run.run(progress=False)
-    finally:
-        registry.register(plain, replace=True)
+    config = remedied_config(TabularOptions(grasp_start_p=1.0), episodes=80, seed=3)
+    _, records = recorded_run(config, tmp_path / "run")
     found: set = set()
     later = 0
     for rec in records:
@@ -246,32 +250,8 @@ def test_exploring_starts_take_the_runs_random_cell():
 
 @pytest.mark.slow
 def test_a_run_with_exploring_starts_starts_at_distinct_allowed_cells(tmp_path):
-    import functools
-
-    from grasp_rl.search.grid import GridConfig
-    from grasp_rl.training import agent_run, registry
-    from grasp_rl.training.config import ObjectConfig, TrainConfig
-    from grasp_rl.training.run import start_run
-
-    config = TrainConfig(
-        method="td-lambda",
-        object=ObjectConfig(name="cylinder"),
-        grid=GridConfig(),
-        episodes=20,
-        seed=1,
-        checkpoint_every=10**6,
-        budget=None,
-    )
-    plain = registry.get("td-lambda")
-    options = TabularOptions(random_start_p=1.0)
-    factory = functools.partial(agent_run.tabular_agent, options=options)
-    registry.register(replace(plain, agent=factory), replace=True)
-    records = []
-    try:
-        run = start_run(config, tmp_path, on_episode=lambda run, rec: records.append(rec))
-        run.run(progress=False)
-    finally:
-        registry.register(plain, replace=True)
+    config = remedied_config(TabularOptions(random_start_p=1.0), episodes=20, seed=1)
+    run, records = recorded_run(config, tmp_path / "run")
     starts = [rec.path[0] for rec in records]
     assert len(starts) == 20 and len(set(starts)) == 20  # without replacement
     assert all(run.env.evaluator.allowed(c, reachable_only=True) for c in starts)
@@ -307,38 +287,17 @@ def test_the_step_cost_option_learns_as_the_envs_move_reward():
 def test_a_remedied_run_resumes_exactly(tmp_path):
     """Every remedy on (its starts, contact cells and random-cell draws are checkpointed):
     30 episodes, then resumed to 60, is the run of 60 at once."""
-    import functools
-
-    from grasp_rl.search.grid import GridConfig
-    from grasp_rl.training import agent_run, registry
-    from grasp_rl.training.config import ObjectConfig, TrainConfig
     from grasp_rl.training.run import resume_run, start_run
 
-    config = TrainConfig(
-        method="td-lambda",
-        object=ObjectConfig(name="cylinder"),
-        grid=GridConfig(),
-        episodes=60,
-        seed=4,
-        checkpoint_every=10**6,
-        budget=None,
-    )
     options = TabularOptions(
         move_reward=-0.1, grasp_start_p=0.7, start_at_contacts=True, random_start_p=0.5
     )
-    plain = registry.get("td-lambda")
-    factory = functools.partial(agent_run.tabular_agent, options=options)
-    registry.register(replace(plain, agent=factory), replace=True)
-    (tmp_path / "whole").mkdir()
+    config = remedied_config(options, episodes=60, seed=4)
+    run, _ = recorded_run(config, tmp_path / "whole")
+    whole = run.summary()
     (tmp_path / "half").mkdir()
-    try:
-        run = start_run(config, tmp_path / "whole")
-        whole = run.run(progress=False).summary
-        half = replace(config, episodes=30)
-        start_run(half, tmp_path / "half").run(progress=False)
-        resumed = resume_run(tmp_path / "half", episodes=60).run(progress=False).summary
-    finally:
-        registry.register(plain, replace=True)
+    start_run(replace(config, episodes=30), tmp_path / "half").run(progress=False)
+    resumed = resume_run(tmp_path / "half", episodes=60).run(progress=False).summary
     for key in ("wall_time_s",):
         whole.pop(key), resumed.pop(key)
     assert resumed == whole
