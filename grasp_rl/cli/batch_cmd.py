@@ -10,17 +10,16 @@ from typing import Annotated
 import typer
 
 from grasp_rl.cli.app import app
-from grasp_rl.cli.train_cmd import (
-    METHOD_OPTION,
+from grasp_rl.cli.method_flags import METHOD_OPTION, method_overrides
+from grasp_rl.cli.object_flags import (
     AnySizeOption,
     DensityOption,
     KeepOrientationOption,
     MassOption,
     ScaleOption,
-    method_overrides,
     object_overrides,
-    resolve_config,
 )
+from grasp_rl.cli.train_cmd import resolve_config
 from grasp_rl.core.errors import ConfigError
 from grasp_rl.core.interrupt import EXIT_INTERRUPTED
 

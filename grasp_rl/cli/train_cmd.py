@@ -13,6 +13,16 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from grasp_rl.cli.app import app
+from grasp_rl.cli.method_flags import METHOD_OPTION, method_overrides
+from grasp_rl.cli.object_flags import (
+    AnySizeOption,
+    DensityOption,
+    KeepOrientationOption,
+    MassOption,
+    ScaleOption,
+    object_overrides,
+)
+from grasp_rl.cli.train_verify import has_unverified, verify_run_grasps
 from grasp_rl.cli.verify_cmd import (
     FullHoldOption,
     HoldForceOption,
@@ -22,7 +32,7 @@ from grasp_rl.cli.verify_cmd import (
 from grasp_rl.core.configio import from_dict, load_toml, merge, to_dict
 from grasp_rl.core.cores import available_cores
 from grasp_rl.core.errors import ConfigError, RunDirError
-from grasp_rl.core.interrupt import EXIT_INTERRUPTED, deferred_interrupt
+from grasp_rl.core.interrupt import EXIT_INTERRUPTED
 from grasp_rl.training import registry, rundir
 from grasp_rl.training.config import TrainConfig
 from grasp_rl.training.outcomes import describe as describe_outcomes
@@ -31,48 +41,12 @@ if TYPE_CHECKING:
     from grasp_rl.verify.verifier import VerifySettings
 
 
-def method_help() -> str:
-    """The registered methods, for `--help`."""
-    return "; ".join(f"{m}: {registry.get(m).summary}" for m in registry.names())
-
-
 def resolve_config(config_file: Path | None, overrides: dict[str, Any]) -> TrainConfig:
     """Defaults, then the TOML file, then the command-line flags."""
     data: dict[str, Any] = {}
     if config_file is not None:
         data = to_dict(load_toml(TrainConfig, config_file))
     return from_dict(TrainConfig, merge(data, overrides))
-
-
-def method_overrides(
-    method: str | None,
-    config_file: Path | None,
-    *,
-    stages: int | None = None,
-    no_cutoff: bool = False,
-) -> dict[str, Any]:
-    """The overrides of the method flags: `method` only when given (a config file's method
-    holds otherwise), and the method-specific flags checked against the method they go with."""
-    if method is not None:
-        registry.get(method)  # unknown: a ConfigError naming the known ones
-    chosen = method
-    if chosen is None:
-        chosen = (
-            load_toml(TrainConfig, config_file).method
-            if config_file is not None
-            else registry.DEFAULT_METHOD
-        )
-    spec = registry.get(chosen)
-    out: dict[str, Any] = {} if method is None else {"method": method}
-    if stages is not None:
-        if "cascade" not in spec.sections:
-            raise ConfigError(f"--stages goes with --method cascade, not {chosen}")
-        out["cascade"] = {"stages": stages}
-    if no_cutoff:
-        if not spec.uses_cutoff:
-            raise ConfigError(f"--no-cutoff goes with a method that has the cutoff, not {chosen}")
-        out["agent"] = {"cutoff": False}
-    return out
 
 
 def _print_summary(summary: dict[str, Any], run_dir: Path, interrupted: bool) -> None:
@@ -145,27 +119,6 @@ def _start(config: TrainConfig, out: Path | None) -> tuple[Any, Path | None]:
         return start_run(config, run_dir, obj=obj), created
 
 
-def _verify_run(
-    run_dir: Path, settings: VerifySettings, *, quiet: bool, workers: int | None = None
-) -> None:
-    """Verify the run's grasps not verified yet (`grasp_rl.verify.run_verify`) and print how
-    many hold; a Ctrl-C keeps what is verified and exits 130 (`--resume` goes on)."""
-    from grasp_rl.verify.run_verify import verify_run
-
-    with deferred_interrupt() as flag:
-        report = verify_run(
-            run_dir,
-            settings=settings,
-            workers=workers,
-            progress=not quiet,
-            should_stop=lambda: flag.requested,
-        )
-    print(report.line())
-    if report.interrupted:
-        print(f"verification interrupted, saved; continue with: grasp-rl train --resume {run_dir}")
-        raise typer.Exit(EXIT_INTERRUPTED)
-
-
 def _finish(
     run: Any,
     *,
@@ -196,59 +149,7 @@ def _finish(
     if result.interrupted:
         raise typer.Exit(EXIT_INTERRUPTED)
     if verify is not None:
-        _verify_run(result.run_dir, verify, quiet=quiet, workers=verify_workers)
-
-
-METHOD_OPTION = typer.Option(
-    "--method",
-    "--agent",
-    help="Search method (default: cascade, or the config file's). " + method_help(),
-)
-ScaleOption = Annotated[
-    float | None, typer.Option(help="Scale of a mesh file to metres (0.001 for millimetres).")
-]
-MassOption = Annotated[
-    float | None, typer.Option(help="Object mass, kg (default: the built-in's, or by density).")
-]
-DensityOption = Annotated[
-    float | None, typer.Option(help="Object density, kg/m^3 (default 500), instead of --mass.")
-]
-KeepOrientationOption = Annotated[
-    bool,
-    typer.Option(
-        "--keep-orientation", help="Keep a mesh file's orientation, not its most stable rest."
-    ),
-]
-AnySizeOption = Annotated[
-    bool,
-    typer.Option("--any-size", help="Load an object larger than 1 m or smaller than 5 mm."),
-]
-
-
-def object_overrides(
-    name: str | None,
-    *,
-    scale: float | None = None,
-    mass: float | None = None,
-    density: float | None = None,
-    keep_orientation: bool = False,
-    any_size: bool = False,
-) -> dict[str, Any]:
-    """The ``[object]`` settings of the object flags, only those given (a config file's hold
-    otherwise); a mass given drops a density from the file and the other way round."""
-    out: dict[str, Any] = {}
-    for key, value in (("name", name), ("scale", scale), ("mass", mass), ("density", density)):
-        if value is not None:
-            out[key] = value
-    if mass is not None and density is None:
-        out["density"] = None
-    if density is not None and mass is None:
-        out["mass"] = None
-    if keep_orientation:
-        out["keep_orientation"] = True
-    if any_size:
-        out["any_size"] = True
-    return out
+        verify_run_grasps(result.run_dir, verify, quiet=quiet, workers=verify_workers)
 
 
 @app.command()
@@ -372,8 +273,8 @@ def train(
         from grasp_rl.training.run import resume_run
 
         run = resume_run(resume, episodes=episodes, budget=budget, workers=workers)
-        if run.done() and verify is not None and _unverified(resume):
-            _verify_run(resume, verify, quiet=quiet, workers=verify_workers)
+        if run.done() and verify is not None and has_unverified(resume):
+            verify_run_grasps(resume, verify, quiet=quiet, workers=verify_workers)
             return
         if run.done():
             print(
@@ -428,14 +329,6 @@ def _check_init(config: TrainConfig, init: Path) -> None:
     from grasp_rl.training.dqn import check_init
 
     check_init(config, init)
-
-
-def _unverified(run_dir: Path) -> bool:
-    """Whether the run in `run_dir` holds grasps not verified yet."""
-    from grasp_rl.graspset import load_h5
-    from grasp_rl.verify.run_verify import needs_verifying
-
-    return any(needs_verifying(g) for g in load_h5(run_dir / rundir.GRASPS))
 
 
 @app.command()

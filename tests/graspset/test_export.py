@@ -3,20 +3,15 @@ filters, re-simulation of the exported grasps bit for bit, and bad input."""
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import os
 import shutil
 import subprocess
-import sys
-from dataclasses import replace
-from pathlib import Path
 
 import h5py
 import numpy as np
-import pytest
 import trimesh
+from conftest import GRASP_RL, assert_one_error_line, grasp_rl
 
 from grasp_rl.graspset import (
     GraspSet,
@@ -27,39 +22,8 @@ from grasp_rl.graspset import (
 )
 from grasp_rl.objects import load_object
 from grasp_rl.search.evaluation import score_outcome
-from grasp_rl.search.grid import GridConfig
 from grasp_rl.sim.executor import GraspExecutor
-from grasp_rl.training.agent_run import AgentRun
-from grasp_rl.training.config import TrainConfig
 from grasp_rl.verify.verifier import verification_object
-
-GRASP_RL = [sys.executable, "-c", "from grasp_rl.cli import main; main()"]
-RUN = TrainConfig(method="td-lambda", grid=GridConfig(), episodes=200, seed=0, checkpoint_every=200)
-RUN = replace(RUN, object=replace(RUN.object, name="cylinder"))
-
-
-def grasp_rl(*args: object) -> tuple[int, str, str]:
-    """Run the `grasp-rl` entry point in this process; (exit code, stdout, stderr)."""
-    from grasp_rl.cli import main
-
-    out, err = io.StringIO(), io.StringIO()
-    argv, sys.argv = sys.argv, ["grasp-rl", *map(str, args)]
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            main()
-        code = 0
-    except SystemExit as exit_:
-        code = exit_.code if isinstance(exit_.code, int) else int(exit_.code is not None)
-    finally:
-        sys.argv = argv
-    return code, out.getvalue(), err.getvalue()
-
-
-def assert_one_line_error(code: int, err: str, expected_code: int, message: str) -> None:
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert code == expected_code, err
-    assert len(lines) == 1 and lines[0].startswith("grasp-rl: error: "), err
-    assert message in lines[0], lines[0]
 
 
 def same_grasp(a, b) -> bool:
@@ -78,22 +42,14 @@ def same_grasp(a, b) -> bool:
     )
 
 
-@pytest.fixture(scope="module")
-def run_dir(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("run")
-    AgentRun(RUN, path).run(progress=False)
-    assert len(load_h5(path / "grasps.h5")) >= 3  # the tests below need a few grasps
-    return path
-
-
-def test_export_round_trips_exactly_through_the_command(run_dir, tmp_path):
+def test_export_round_trips_exactly_through_the_command(cylinder_run, tmp_path):
     out = tmp_path / "cyl.h5"
     # The real console entry point, as a user runs it.
     done = subprocess.run(
-        [*GRASP_RL, "export", str(run_dir), "--out", str(out)], capture_output=True, text=True
+        [*GRASP_RL, "export", str(cylinder_run), "--out", str(out)], capture_output=True, text=True
     )
     assert done.returncode == 0, done.stderr
-    source = load_h5(run_dir / "grasps.h5")
+    source = load_h5(cylinder_run / "grasps.h5")
     exported = load_h5(out)
     ranked = source.sorted_by_epsilon()
     assert len(exported) == len(source)
@@ -106,37 +62,37 @@ def test_export_round_trips_exactly_through_the_command(run_dir, tmp_path):
         source.mass,
     )
     assert np.array_equal(exported.com, source.com) and exported.file == "cyl.obj"
-    assert (tmp_path / "cyl.obj").read_bytes() == (run_dir / "grasps.obj").read_bytes()
+    assert (tmp_path / "cyl.obj").read_bytes() == (cylinder_run / "grasps.obj").read_bytes()
     assert done.stdout.splitlines()[0] == (
         f"exported {len(source)} of {len(source)} grasps ({n_distinct(source)} physically "
         f"distinct; best epsilon {max(eps):.4f}) to {out}"
     )
 
 
-def test_json_export_with_filters_and_default_name(run_dir):
-    source = load_h5(run_dir / "grasps.h5")
+def test_json_export_with_filters_and_default_name(cylinder_run):
+    source = load_h5(cylinder_run / "grasps.h5")
     eps = sorted((g.epsilon for g in source), reverse=True)
     threshold = eps[len(eps) // 2]  # about half pass...
     code, out, err = grasp_rl(
-        "export", run_dir, "--format", "json", "--min-epsilon", threshold, "--top", 2
+        "export", cylinder_run, "--format", "json", "--min-epsilon", threshold, "--top", 2
     )
     assert code == 0, err
-    path = run_dir / "export" / "cylinder_grasps.json"
+    path = cylinder_run / "export" / "cylinder_grasps.json"
     exported = load_json(path)
     expected = [g for g in source.sorted_by_epsilon() if g.epsilon >= threshold][:2]
     assert len(exported) == len(expected) and 1 <= len(expected) <= 2
     assert all(same_grasp(a, b) for a, b in zip(exported, expected, strict=True))
     assert exported.load_mesh().vertices.shape == source.load_mesh().vertices.shape
     # ...and the h5 export beside it shares the same mesh without --force.
-    code, out, err = grasp_rl("export", run_dir)
+    code, out, err = grasp_rl("export", cylinder_run)
     assert code == 0, err
-    assert len(load_h5(run_dir / "export" / "cylinder_grasps.h5")) == len(source)
+    assert len(load_h5(cylinder_run / "export" / "cylinder_grasps.h5")) == len(source)
     # Near-duplicates: a huge tolerance makes every grasp one.
     code, out, err = grasp_rl(
         "export",
-        run_dir,
+        cylinder_run,
         "--out",
-        run_dir / "export" / "all.h5",
+        cylinder_run / "export" / "all.h5",
         "--position-tol",
         1.0,
         "--angle-tol",
@@ -147,16 +103,16 @@ def test_json_export_with_filters_and_default_name(run_dir):
     assert code == 0 and "(1 physically distinct;" in out, out + err
 
 
-def test_plain_h5py_reads_transforms_and_object(run_dir, tmp_path):
+def test_plain_h5py_reads_transforms_and_object(cylinder_run, tmp_path):
     out = tmp_path / "plain.h5"
-    code, _, err = grasp_rl("export", run_dir, "--out", out)
+    code, _, err = grasp_rl("export", cylinder_run, "--out", out)
     assert code == 0, err
     with h5py.File(out, "r") as f:  # only ACRONYM's keys
         transforms = f["grasps/transforms"][()]
         mesh_file = f["object/file"][()].decode()
         scale = float(f["object/scale"][()])
         oig = f["grasps/qualities/flex/object_in_gripper"][()]
-    n = len(load_h5(run_dir / "grasps.h5"))
+    n = len(load_h5(cylinder_run / "grasps.h5"))
     assert transforms.shape == (n, 4, 4) and oig.shape == (n,) and np.all(np.isnan(oig))
     rot = transforms[:, :3, :3]
     assert np.allclose(np.einsum("nji,njk->nik", rot, rot), np.eye(3), atol=1e-12)
@@ -169,9 +125,9 @@ def test_plain_h5py_reads_transforms_and_object(run_dir, tmp_path):
     assert math.isclose(mesh.volume, cylinder.volume, rel_tol=1e-9)
 
 
-def test_exported_grasps_resimulate_their_epsilon_exactly(run_dir, tmp_path):
+def test_exported_grasps_resimulate_their_epsilon_exactly(cylinder_run, tmp_path):
     out = tmp_path / "sim.h5"
-    assert grasp_rl("export", run_dir, "--out", out)[0] == 0
+    assert grasp_rl("export", cylinder_run, "--out", out)[0] == 0
     exported = load_h5(out)
     obj = verification_object(exported)  # from the file alone: builtin:cylinder, its mesh
     executor = GraspExecutor(obj)  # fresh
@@ -189,54 +145,56 @@ def test_a_run_without_grasps_has_nothing_to_export(tmp_path):
     obj = load_object("cylinder")
     export_grasp_set(GraspSet.from_object(obj), tmp_path / "grasps.h5", obj.mesh)
     code, out, err = grasp_rl("export", tmp_path)
-    assert_one_line_error(code, err, 3, "holds no grasps: nothing to export")
+    assert_one_error_line(code, err, 3, "holds no grasps: nothing to export")
     assert not (tmp_path / "export").exists()
 
 
-def test_nothing_passes_the_filters(run_dir):
-    code, _, err = grasp_rl("export", run_dir, "--out", run_dir / "none.h5", "--verified-only")
-    assert_one_line_error(code, err, 3, "passes the filters (0 verified")
-    assert not (run_dir / "none.h5").exists()
+def test_nothing_passes_the_filters(cylinder_run):
+    code, _, err = grasp_rl(
+        "export", cylinder_run, "--out", cylinder_run / "none.h5", "--verified-only"
+    )
+    assert_one_error_line(code, err, 3, "passes the filters (0 verified")
+    assert not (cylinder_run / "none.h5").exists()
 
 
-def test_bad_files_fail_in_one_line(run_dir, tmp_path):
+def test_bad_files_fail_in_one_line(cylinder_run, tmp_path):
     corrupt = tmp_path / "corrupt"
     corrupt.mkdir()
-    data = (run_dir / "grasps.h5").read_bytes()
+    data = (cylinder_run / "grasps.h5").read_bytes()
     (corrupt / "grasps.h5").write_bytes(data[: len(data) // 3])
     code, _, err = grasp_rl("export", corrupt)
-    assert_one_line_error(code, err, 2, "grasps.h5")
+    assert_one_error_line(code, err, 2, "grasps.h5")
 
     foreign = tmp_path / "foreign.h5"
     with h5py.File(foreign, "w") as f:
         f["images"] = np.zeros((2, 3))
     code, _, err = grasp_rl("export", foreign, "--out", tmp_path / "x.h5")
-    assert_one_line_error(code, err, 2, "not a grasp file")
+    assert_one_error_line(code, err, 2, "not a grasp file")
 
     meshless = tmp_path / "meshless"
     meshless.mkdir()
-    shutil.copy(run_dir / "grasps.h5", meshless / "grasps.h5")
+    shutil.copy(cylinder_run / "grasps.h5", meshless / "grasps.h5")
     code, _, err = grasp_rl("export", meshless)
-    assert_one_line_error(code, err, 2, "missing")
+    assert_one_error_line(code, err, 2, "missing")
     assert not (meshless / "export").exists()
 
     code, _, err = grasp_rl("export", tmp_path / "nowhere")
-    assert_one_line_error(code, err, 2, "no such run folder or grasp file")
-    code, _, err = grasp_rl("export", run_dir, "--out", tmp_path / "x.txt")
-    assert_one_line_error(code, err, 2, "must end in .h5, .hdf5 or .json")
+    assert_one_error_line(code, err, 2, "no such run folder or grasp file")
+    code, _, err = grasp_rl("export", cylinder_run, "--out", tmp_path / "x.txt")
+    assert_one_error_line(code, err, 2, "must end in .h5, .hdf5 or .json")
     assert not list(tmp_path.glob("x.*"))
 
 
-def test_existing_output_is_kept_without_force(run_dir, tmp_path):
+def test_existing_output_is_kept_without_force(cylinder_run, tmp_path):
     out = tmp_path / "keep.h5"
     out.write_bytes(b"precious")
     before = os.stat(out)
-    code, _, err = grasp_rl("export", run_dir, "--out", out)
-    assert_one_line_error(code, err, 2, "already exists; pass --force")
+    code, _, err = grasp_rl("export", cylinder_run, "--out", out)
+    assert_one_error_line(code, err, 2, "already exists; pass --force")
     assert out.read_bytes() == b"precious" and os.stat(out).st_mtime_ns == before.st_mtime_ns
     assert not (tmp_path / "keep.obj").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.h5"]  # no temporary left
 
-    code, _, err = grasp_rl("export", run_dir, "--out", out, "--force", "--top", 1)
+    code, _, err = grasp_rl("export", cylinder_run, "--out", out, "--force", "--top", 1)
     assert code == 0, err
     assert len(load_h5(out)) == 1

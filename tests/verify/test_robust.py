@@ -4,14 +4,12 @@ fields round-trip through HDF5 and JSON and survive `grasp-rl export` and its fi
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import io
 import math
-import sys
 
 import numpy as np
 import pytest
+from conftest import grasp_rl
 
 from grasp_rl.graspset import (
     Contacts,
@@ -29,23 +27,6 @@ from grasp_rl.verify.verifier import GraspVerifier, RobustSettings, VerifySettin
 
 # The side power grasp of tests/sim/test_executor.py: palm 9 cm from the axis, facing it.
 POWER_GRASP = pose_from_rpy([-0.09, 0.0, 0.06], [0.0, math.pi / 2, 0.0])
-
-
-def grasp_rl(*args: object) -> tuple[int, str, str]:
-    """Run the `grasp-rl` entry point in this process; (exit code, stdout, stderr)."""
-    from grasp_rl.cli import main
-
-    out, err = io.StringIO(), io.StringIO()
-    argv, sys.argv = sys.argv, ["grasp-rl", *map(str, args)]
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            main()
-        code = 0
-    except SystemExit as exit_:
-        code = exit_.code if isinstance(exit_.code, int) else int(exit_.code is not None)
-    finally:
-        sys.argv = argv
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")

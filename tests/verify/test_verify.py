@@ -4,31 +4,25 @@ keeping what was verified, and bad input."""
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import re
 import shutil
 import signal
 import subprocess
-import sys
 import threading
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 import trimesh
+from conftest import GRASP_RL, assert_one_error_line, grasp_rl
 
 from grasp_rl.graspset import GraspSet, export_grasp_set, load_h5, load_json
 from grasp_rl.objects import load_object
-from grasp_rl.search.grid import GridConfig
 from grasp_rl.sim.executor import GraspExecutor, pose_from_rpy
 from grasp_rl.sim.hold import FULL_HOLD, hold_test
-from grasp_rl.training.agent_run import AgentRun
-from grasp_rl.training.config import TrainConfig
 from grasp_rl.verify.verifier import (
     DIRECTIONS,
     GraspVerifier,
@@ -37,35 +31,8 @@ from grasp_rl.verify.verifier import (
     verify_grasps,
 )
 
-GRASP_RL = [sys.executable, "-c", "from grasp_rl.cli import main; main()"]
-RUN = TrainConfig(method="td-lambda", grid=GridConfig(), episodes=200, seed=0, checkpoint_every=200)
-RUN = replace(RUN, object=replace(RUN.object, name="cylinder"))
 # The side power grasp of tests/sim/test_executor.py: palm 9 cm from the axis, facing it.
 POWER_GRASP = pose_from_rpy([-0.09, 0.0, 0.06], [0.0, math.pi / 2, 0.0])
-
-
-def grasp_rl(*args: object) -> tuple[int, str, str]:
-    """Run the `grasp-rl` entry point in this process; (exit code, stdout, stderr)."""
-    from grasp_rl.cli import main
-
-    out, err = io.StringIO(), io.StringIO()
-    argv, sys.argv = sys.argv, ["grasp-rl", *map(str, args)]
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            main()
-        code = 0
-    except SystemExit as exit_:
-        code = exit_.code if isinstance(exit_.code, int) else int(exit_.code is not None)
-    finally:
-        sys.argv = argv
-    return code, out.getvalue(), err.getvalue()
-
-
-def assert_one_line_error(code: int, err: str, expected_code: int, message: str) -> None:
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert code == expected_code, err
-    assert len(lines) == 1 and lines[0].startswith("grasp-rl: error: "), err
-    assert message in lines[0], lines[0]
 
 
 def verdicts(gs: GraspSet) -> list[tuple]:
@@ -83,17 +50,9 @@ def copy_run(run_dir: Path, dest: Path) -> Path:
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("run")
-    AgentRun(RUN, path).run(progress=False)
-    assert len(load_h5(path / "grasps.h5")) >= 3
-    return path
-
-
-@pytest.fixture(scope="module")
-def verified_once(run_dir, tmp_path_factory) -> GraspSet:
+def verified_once(cylinder_run, tmp_path_factory) -> GraspSet:
     """The run's grasps verified by `grasp-rl verify --workers 1`."""
-    path = copy_run(run_dir, tmp_path_factory.mktemp("w1") / "run")
+    path = copy_run(cylinder_run, tmp_path_factory.mktemp("w1") / "run")
     code, out, err = grasp_rl("verify", path, "--workers", 1, "-q")
     assert code == 0, err
     n = len(load_h5(path))
@@ -102,8 +61,8 @@ def verified_once(run_dir, tmp_path_factory) -> GraspSet:
     return load_h5(path)
 
 
-def test_every_grasp_gets_lift_and_hold_results(run_dir, verified_once):
-    original = load_h5(run_dir / "grasps.h5")
+def test_every_grasp_gets_lift_and_hold_results(cylinder_run, verified_once):
+    original = load_h5(cylinder_run / "grasps.h5")
     assert len(verified_once) == len(original)
     for before, after in zip(original, verified_once, strict=True):
         assert np.isnan(before.object_in_gripper) and before.hold is None
@@ -120,8 +79,8 @@ def test_every_grasp_gets_lift_and_hold_results(run_dir, verified_once):
         assert np.array_equal(after.contacts.positions, before.contacts.positions)
 
 
-def test_results_do_not_depend_on_the_number_of_workers(run_dir, verified_once, tmp_path):
-    path = copy_run(run_dir, tmp_path / "run")
+def test_results_do_not_depend_on_the_number_of_workers(cylinder_run, verified_once, tmp_path):
+    path = copy_run(cylinder_run, tmp_path / "run")
     code, out, err = grasp_rl("verify", path, "--workers", 2, "-q")
     assert code == 0, err
     assert "with 2 workers" in out
@@ -133,8 +92,8 @@ def test_results_do_not_depend_on_the_number_of_workers(run_dir, verified_once, 
     assert path.read_bytes() == data
 
 
-def test_a_json_grasp_file_verifies_the_same(run_dir, verified_once, tmp_path):
-    source = load_h5(run_dir / "grasps.h5")
+def test_a_json_grasp_file_verifies_the_same(cylinder_run, verified_once, tmp_path):
+    source = load_h5(cylinder_run / "grasps.h5")
     path = tmp_path / "grasps.json"
     export_grasp_set(source, path, source.mesh_path())
     code, _, err = grasp_rl("verify", path, "--workers", 1, "-q")
@@ -172,8 +131,8 @@ def test_the_hold_test_leaves_the_executor_as_it_was():
     assert not miss.held.any() and np.all(np.isnan(miss.displacement)) and miss.steps == 0
 
 
-def test_stopping_keeps_the_verified_part(run_dir, verified_once, tmp_path):
-    source = load_h5(run_dir / "grasps.h5")
+def test_stopping_keeps_the_verified_part(cylinder_run, verified_once, tmp_path):
+    source = load_h5(cylinder_run / "grasps.h5")
     n = len(source)
     tripled = source.with_grasps(list(source) * 3)
     seen: list[int] = []
@@ -195,8 +154,8 @@ def test_stopping_keeps_the_verified_part(run_dir, verified_once, tmp_path):
             assert grasp.lift_ok is None
 
 
-def test_ctrl_c_saves_what_was_verified(run_dir, verified_once, tmp_path):
-    source = load_h5(run_dir / "grasps.h5")
+def test_ctrl_c_saves_what_was_verified(cylinder_run, verified_once, tmp_path):
+    source = load_h5(cylinder_run / "grasps.h5")
     n = 3 * len(source)
     path = tmp_path / "many.h5"
     export_grasp_set(source.with_grasps(list(source) * 3), path, source.mesh_path())
@@ -227,40 +186,40 @@ def test_ctrl_c_saves_what_was_verified(run_dir, verified_once, tmp_path):
     assert all(partial[i].hold is None for i in range(n) if i not in done)
 
 
-def test_bad_input_fails_in_one_line_and_touches_nothing(run_dir, tmp_path):
+def test_bad_input_fails_in_one_line_and_touches_nothing(cylinder_run, tmp_path):
     obj = load_object("cylinder")
     empty = tmp_path / "empty"
     empty.mkdir()
     export_grasp_set(GraspSet.from_object(obj), empty / "grasps.h5", obj.mesh)
     code, _, err = grasp_rl("verify", empty)
-    assert_one_line_error(code, err, 3, "holds no grasps: nothing to verify")
+    assert_one_error_line(code, err, 3, "holds no grasps: nothing to verify")
 
     corrupt = tmp_path / "corrupt.h5"
     corrupt.write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(100))
     code, _, err = grasp_rl("verify", corrupt)
-    assert_one_line_error(code, err, 2, "corrupt.h5")
+    assert_one_error_line(code, err, 2, "corrupt.h5")
 
     foreign = tmp_path / "foreign.h5"
     with h5py.File(foreign, "w") as f:
         f["grasps/poses"] = np.zeros((3, 7))
     code, _, err = grasp_rl("verify", foreign)
-    assert_one_line_error(code, err, 2, "not a grasp file")
+    assert_one_error_line(code, err, 2, "not a grasp file")
 
     meshless = tmp_path / "meshless"
     meshless.mkdir()
-    shutil.copy(run_dir / "grasps.h5", meshless / "grasps.h5")
+    shutil.copy(cylinder_run / "grasps.h5", meshless / "grasps.h5")
     before = (meshless / "grasps.h5").read_bytes()
     code, _, err = grasp_rl("verify", meshless)
-    assert_one_line_error(code, err, 2, "grasps.obj is missing")
+    assert_one_error_line(code, err, 2, "grasps.obj is missing")
     assert (meshless / "grasps.h5").read_bytes() == before
 
-    moved = copy_run(run_dir, tmp_path / "moved")
+    moved = copy_run(cylinder_run, tmp_path / "moved")
     mesh = trimesh.load(moved.parent / "grasps.obj", force="mesh", process=False)
     mesh.apply_translation([0.0, 0.0, 0.05])
     mesh.export(moved.parent / "grasps.obj")
     code, _, err = grasp_rl("verify", moved)
-    assert_one_line_error(code, err, 2, "not in the object frame")
+    assert_one_error_line(code, err, 2, "not in the object frame")
 
-    code, _, err = grasp_rl("verify", run_dir, "--workers", 0)
-    assert_one_line_error(code, err, 2, "--workers must be >= 1")
-    assert load_h5(run_dir / "grasps.h5")[0].hold is None  # the run itself untouched
+    code, _, err = grasp_rl("verify", cylinder_run, "--workers", 0)
+    assert_one_error_line(code, err, 2, "--workers must be >= 1")
+    assert load_h5(cylinder_run / "grasps.h5")[0].hold is None  # the run itself untouched
