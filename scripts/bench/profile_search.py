@@ -6,7 +6,9 @@ without writing anything a user would keep (a temporary run folder, no Rerun log
 verification):
 
 1. plain, for the throughput: physics evaluations (MuJoCo grasp executions) per CPU second of
-   the search (`time.process_time`, this process and its workers' children);
+   the search (`time.process_time`, this process and its workers' children), and the share
+   of that CPU time spent inside ``mj_step`` (each call timed; with one worker only, as the
+   workers' calls are not seen);
 2. under cProfile, for the shares of the time, by where it is spent:
 
    - ``mj_step``: MuJoCo's stepping (the physics the search exists for);
@@ -18,7 +20,8 @@ verification):
    - ``Python``: everything else (the learners, the env, the loop).
 
    The profile counts this process's CPU time. cProfile slows Python code more than native
-   code, so the Python share reads high; the plain run's throughput is the figure to compare.
+   code, so the Python share reads high; the plain run's throughput and ``mj_step`` share are
+   the figures to compare.
    With ``--workers`` > 1 the physics runs in other processes and is missing from the
    profile: profile with one worker.
 
@@ -29,13 +32,17 @@ verification):
 from __future__ import annotations
 
 import argparse
+import contextlib
 import cProfile
 import dataclasses
 import pstats
 import resource
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
+
+import mujoco
 
 from grasp_rl.training.config import TrainConfig
 from grasp_rl.training.loop import run_episodes
@@ -59,6 +66,27 @@ def cpu_seconds() -> float:
     own = time.process_time()
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     return own + children.ru_utime + children.ru_stime
+
+
+@contextlib.contextmanager
+def timed_mj_step() -> Iterator[list[float]]:
+    """Every `mujoco.mj_step` call of this process timed (CPU seconds, summed into the list's
+    one element); the callers look the function up on the module at each call."""
+    spent = [0.0]
+    step = mujoco.mj_step
+
+    def timed(*args, **kwargs):
+        t0 = time.process_time()
+        try:
+            return step(*args, **kwargs)
+        finally:
+            spent[0] += time.process_time() - t0
+
+    mujoco.mj_step = timed
+    try:
+        yield spent
+    finally:
+        mujoco.mj_step = step
 
 
 def run_search(config: TrainConfig, profile: cProfile.Profile | None) -> tuple[dict, float]:
@@ -116,13 +144,16 @@ def main() -> None:
     )
 
     if not args.no_plain:
-        summary, cpu = run_search(config, None)
+        with timed_mj_step() as stepping:
+            summary, cpu = run_search(config, None)
         physics = summary["physics_evaluations"]
         print(
             f"plain: {summary['distinct_grasps']} grasps, {summary['grasp_trials']} trials, "
             f"{physics} physics evaluations in {cpu:.1f} CPU s: "
             f"{physics / cpu:.1f} physics evaluations per CPU second"
         )
+        if config.workers == 1:
+            print(f"plain: mj_step {stepping[0]:.1f} CPU s, {100 * stepping[0] / cpu:.1f} % of it")
 
     profile = cProfile.Profile(time.process_time)  # CPU time: a busy machine shifts less
     summary, cpu = run_search(config, profile)

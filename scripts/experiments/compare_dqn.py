@@ -45,6 +45,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomli_w
 
 from grasp_rl.graspset import load_grasp_file, max_radius
@@ -198,6 +199,43 @@ def table(rows: list[dict[str, Any]], evals: list[int]) -> str:
     return "\n".join(lines)
 
 
+def mean_sd(values: list[float]) -> str:
+    """'mean ± sd' over seeds (sample sd; '-' where nothing was measured)."""
+    v = np.array([x for x in values if x is not None], dtype=float)
+    if not v.size:
+        return "-"
+    sd = float(v.std(ddof=1)) if v.size > 1 else 0.0
+    return f"{v.mean():.1f} ± {sd:.1f}"
+
+
+def summary_table(rows: list[dict[str, Any]], evals: list[int]) -> str:
+    """Markdown: per object and method, mean ± sd over the seeds of stable, GraspIt!-distinct
+    and held grasps at each mark, and of the search's CPU seconds."""
+    head = "| object | method | seeds |"
+    rule = "|---|---|---:|"
+    for n in evals:
+        head += f" stable @{n} | distinct @{n} | held @{n} |"
+        rule += "---:|---:|---:|"
+    head += " search CPU s |"
+    rule += "---:|"
+    lines = [head, rule]
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["object"], r["method"]), []).append(r)
+    for (obj, method), group in groups.items():
+        line = f"| {obj} | {method} | {len(group)} |"
+        for n in evals:
+            marks = [r["marks"][str(n)] for r in group]
+            line += (
+                f" {mean_sd([m['stable'] for m in marks])} |"
+                f" {mean_sd([m['graspit_distinct'] for m in marks])} |"
+                f" {mean_sd([m['held'] for m in marks])} |"
+            )
+        line += f" {mean_sd([r['search_cpu_s'] for r in group])} |"
+        lines.append(line)
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--objects", nargs="+", default=["mug", "phone"])
@@ -231,6 +269,8 @@ def main() -> None:
                 budget = budgets["dqn"]
                 rows.append(search(args.out, obj, "dqn", seed, budget, evals, weights, workers))
     print(table(rows, evals))
+    print()
+    print(summary_table(rows, evals))
     for record in pretrained:
         print(f"pretrain seed {record['seed']}: {record['cpu_s']:.1f} s CPU")
     if args.json:
