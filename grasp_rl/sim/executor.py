@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -40,12 +41,18 @@ from grasp_rl import hand
 from grasp_rl.core.pose import is_rigid, pose_matrix, quat_wxyz
 from grasp_rl.hand import TorqueSwitchSettings
 from grasp_rl.objects.model import GraspObject
-from grasp_rl.sim.contacts import Contact, hand_object_contacts, max_penetration
+from grasp_rl.sim.contacts import (
+    Contact,
+    contact_regions,
+    hand_object_contacts,
+    max_penetration,
+)
 from grasp_rl.sim.scene import SceneIndex, build_model
 
 __all__ = ["Contact", "ExecutorSettings", "GraspExecutor", "GraspOutcome", "pose_from_rpy"]
 
 CollisionChecker = Callable[[np.ndarray, float], bool]
+ContactModel = Literal["reported", "regions"]
 FrameHook = Callable[[str, mujoco.MjData], None]
 """Called with the phase and the data after each chunk of physics steps (`recorder`)."""
 
@@ -70,6 +77,15 @@ class ExecutorSettings:
     """Override the MJCF's noslip iterations (2). With 0 a step in contact is ~30 % cheaper
     but squeezed objects creep and grasps take longer to settle (assets/barrett_hand/README.md
     and scripts/bench/bench_grasp.py give the figures)."""
+    contact_model: ContactModel = "reported"
+    """Which contacts an outcome reports: ``reported``, the points MuJoCo's collision gives;
+    ``regions``, each touching box's face region within `region_depth` of the object
+    (`grasp_rl.sim.contacts.contact_regions`), which does not depend on which corners MuJoCo
+    picks (docs/gws.md). The lift's "still touched" test reads MuJoCo's contacts either way."""
+    region_depth: float = 5e-4
+    """Depth (m) beyond a touching face within which the object's surface counts as touching."""
+    region_samples: int = 9
+    """Samples per side of a face for its region."""
     lift_height: float = 0.10
     lift_steps: int = 200
     """Steps of the lift motion (0.4 s at 2 ms)."""
@@ -99,6 +115,12 @@ class ExecutorSettings:
             raise ValueError("penetration_tolerance must be >= 0")
         if self.noslip_iterations is not None and self.noslip_iterations < 0:
             raise ValueError("noslip_iterations must be >= 0")
+        if self.contact_model not in ("reported", "regions"):
+            raise ValueError(
+                f"contact_model must be 'reported' or 'regions', got {self.contact_model!r}"
+            )
+        if self.region_depth < 0 or self.region_samples < 2:
+            raise ValueError("region_depth must be >= 0 and region_samples >= 2")
 
 
 @dataclass(frozen=True)
@@ -193,7 +215,13 @@ class GraspExecutor:
         steps = self._close()
         steps += self._settle()
         idx = self.index
-        contacts = hand_object_contacts(m, d, idx.hand_geoms, idx.object_geoms, idx.object_body)
+        if s.contact_model == "regions":
+            contacts = contact_regions(
+                m, d, idx.hand_geoms, idx.object_geoms, idx.object_body,
+                depth=s.region_depth, samples=s.region_samples,
+            )  # fmt: skip
+        else:
+            contacts = hand_object_contacts(m, d, idx.hand_geoms, idx.object_geoms, idx.object_body)
         joints = {n: float(d.qpos[a]) for n, a in idx.joint_qpos.items()}
         lift_ok = displacement = None
         if lift:
