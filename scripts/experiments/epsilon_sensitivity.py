@@ -12,10 +12,13 @@ well above 1 per step, starting once the fingers touch, is the signature of a ch
 closing (contacts switching on and off), not of a discontinuous quality.
 
 ``--tolerance`` and ``--iterations`` override MuJoCo's solver settings (``opt.tolerance``,
-``opt.iterations``) to check whether an early stop of the solver is the amplifier:
+``opt.iterations``) to check whether an early stop of the solver is the amplifier;
+``--contacts`` chooses how the contacts are read (`ExecutorSettings.contact_model`: MuJoCo's
+``reported`` points or the ``regions`` of the touching faces):
 
     python scripts/experiments/epsilon_sensitivity.py RUN/grasps.h5 [--limit 200] [--shift 1e-9]
     python scripts/experiments/epsilon_sensitivity.py RUN/grasps.h5 --tolerance 0 --iterations 30
+    python scripts/experiments/epsilon_sensitivity.py RUN/grasps.h5 --contacts regions
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from scipy.spatial.transform import Rotation
 
 from grasp_rl.graspset import load_grasp_file
 from grasp_rl.search.evaluation import score_outcome
-from grasp_rl.sim.executor import GraspExecutor
+from grasp_rl.sim.executor import ExecutorSettings, GraspExecutor
 from grasp_rl.verify.verifier import verification_object
 
 APART = 1e-6
@@ -75,11 +78,17 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--tolerance", type=float, help="MuJoCo opt.tolerance (default: model's)")
     parser.add_argument("--iterations", type=int, help="MuJoCo opt.iterations (default: model's)")
+    parser.add_argument(
+        "--contacts", choices=("reported", "regions"), help="contact model (default: executor's)"
+    )
     args = parser.parse_args()
     grasp_set = load_grasp_file(args.grasp_file)
     grasps = list(grasp_set)[: args.limit]
     obj = verification_object(grasp_set)
-    executor = GraspExecutor(obj)
+    settings = ExecutorSettings()
+    if args.contacts is not None:
+        settings = ExecutorSettings(contact_model=args.contacts)
+    executor = GraspExecutor(obj, settings=settings)
     if args.tolerance is not None:
         executor.model.opt.tolerance = args.tolerance
     if args.iterations is not None:
@@ -109,7 +118,8 @@ def main() -> None:
     change = np.array(change)
     moved_1pc = int((change >= 0.01).sum())
     print(
-        f"{len(grasps)} grasps, shift {args.shift:g} m and rad, solver tolerance "
+        f"{len(grasps)} grasps, {settings.contact_model} contacts, shift {args.shift:g} m and "
+        f"rad, solver tolerance "
         f"{opt.tolerance:g}, iterations {opt.iterations}, {time.process_time() - t0:.0f} CPU s: "
         f"ε within 1 % for {100 * (change < 0.01).mean():.1f} %, within 10 % for "
         f"{100 * (change < 0.1).mean():.1f} %; contact count changed for "
