@@ -26,7 +26,8 @@ Budgets: every search gets ``--trial-factor`` × max(evals) grasp trials (defaul
 cascade ``--cascade-trial-factor``, default 2.0, as it tries cells again), so that each
 reaches the last mark. The folders live under ``--out``
 (``OBJECT-METHOD-sSEED/`` with ``search/``, ``result.json``; ``pretrain-sSEED.pt``); a run
-whose ``result.json`` exists is skipped. ``--json FILE`` writes every row. Example (the
+whose ``result.json`` exists is skipped. ``--json FILE`` writes every row; ``--markdown FILE``
+the mean ± sd table, the transfer ratios and the runs, as docs/results_dqn.md. Example (the
 issue's reduced run: one seed, the mug and the phone)::
 
     python scripts/experiments/compare_dqn.py --objects mug phone --seeds 0 \\
@@ -222,7 +223,7 @@ def summary_table(rows: list[dict[str, Any]], evals: list[int]) -> str:
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r["object"], r["method"]), []).append(r)
-    for (obj, method), group in groups.items():
+    for (obj, method), group in sorted(groups.items()):
         line = f"| {obj} | {method} | {len(group)} |"
         for n in evals:
             marks = [r["marks"][str(n)] for r in group]
@@ -234,6 +235,73 @@ def summary_table(rows: list[dict[str, Any]], evals: list[int]) -> str:
         line += f" {mean_sd([r['search_cpu_s'] for r in group])} |"
         lines.append(line)
     return "\n".join(lines)
+
+
+def mean_stable(rows: list[dict[str, Any]], obj: str, method: str, mark: int) -> float:
+    """Mean over seeds of the stable grasps of `method` on `obj` at `mark` (nan: no run)."""
+    values = [
+        r["marks"][str(mark)]["stable"]
+        for r in rows
+        if r["object"] == obj and r["method"] == method
+    ]
+    return float(np.mean(values)) if values else float("nan")
+
+
+def transfer_ratios(rows: list[dict[str, Any]], evals: list[int]) -> list[str]:
+    """Per test object and mark: mean stable grasps from pretrained weights ÷ from scratch,
+    and the cascade's."""
+    lines = []
+    for obj in sorted({r["object"] for r in rows if r["method"] == "dqn-init"}):
+        for n in evals:
+            init, scratch = mean_stable(rows, obj, "dqn-init", n), mean_stable(rows, obj, "dqn", n)
+            ratio = f"{init / scratch:.2f}×" if scratch > 0 else "no ratio: from scratch found none"
+            lines.append(
+                f"- {obj} @{n}: pretrained {init:.1f} against from scratch {scratch:.1f} "
+                f"stable grasps ({ratio}); the cascade {mean_stable(rows, obj, 'cascade', n):.1f}"
+            )
+    return lines
+
+
+def report(
+    rows: list[dict[str, Any]],
+    pretrained: list[dict[str, Any]],
+    evals: list[int],
+    args: argparse.Namespace,
+) -> str:
+    seeds = " ".join(str(s) for s in args.seeds)
+    command = (
+        f"python scripts/experiments/compare_dqn.py --objects {' '.join(args.objects)} "
+        f"--seeds {seeds} --evals {' '.join(str(n) for n in evals)} --out DIR "
+        f"--markdown docs/results_dqn.md"
+    )
+    parts = [
+        "# The deep Q-learner against the cascade and random search, and transfer",
+        "",
+        f"Written by `{command}` (runs cached in DIR; the seeds may run side by side as "
+        "separate commands on one DIR, then this one prints and writes them all). Default "
+        "lattice; every figure at the given number of physics evaluations; mean ± sample sd "
+        "over the seeds; *distinct*: GraspIt!'s rule; *held*: held in all six directions "
+        "(`grasp-rl verify`). `dqn-init` is the same network and settings as `dqn`, started "
+        f"from weights pretrained on {', '.join(args.pretrain)} ({args.pretrain_budget} trials "
+        "each, `grasp-rl pretrain`). Search CPU is the whole budget's (the cascade's budget is "
+        f"{args.cascade_trial_factor:g}× the last mark in trials, as it tries cells again).",
+        "",
+        summary_table(rows, evals),
+        "",
+        "## Transfer",
+        "",
+        *transfer_ratios(rows, evals),
+        "",
+        *(f"- pretraining, seed {r['seed']}: {r['cpu_s']:.0f} s CPU" for r in pretrained),
+        "",
+        "## Every run",
+        "",
+        "```",
+        table(rows, evals),
+        "```",
+        "",
+    ]
+    return "\n".join(parts)
 
 
 def main() -> None:
@@ -250,6 +318,7 @@ def main() -> None:
     ap.add_argument("--no-verify", action="store_true")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--markdown", type=Path, help="write the report (docs/results_dqn.md)")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     evals = sorted(args.evals)
@@ -273,6 +342,8 @@ def main() -> None:
     print(summary_table(rows, evals))
     for record in pretrained:
         print(f"pretrain seed {record['seed']}: {record['cpu_s']:.1f} s CPU")
+    if args.markdown:
+        args.markdown.write_text(report(rows, pretrained, evals, args), encoding="utf-8")
     if args.json:
         args.json.write_text(
             json.dumps({"rows": rows, "pretrain": pretrained}, indent=2), encoding="utf-8"
