@@ -169,8 +169,11 @@ def contact_regions(
         by_geom.setdefault(hand_geom, []).append(contact)
     rot = data.xmat[object_body].reshape(3, 3)  # world from object
     origin = data.xpos[object_body]
+    # Rays see the groups of the object's geoms (MuJoCo's rays skip geoms of other groups and
+    # geoms with alpha 0; the object's collision parts are drawn half transparent).
     group = np.zeros(6, dtype=np.uint8)
-    group[int(model.geom_group[next(iter(object_geoms))])] = 1
+    for g in object_geoms:
+        group[min(max(int(model.geom_group[g]), 0), 5)] = 1
     hit_geom = np.zeros(1, dtype=np.int32)
     grid = np.linspace(-1.0, 1.0, samples)
     found: list[Contact] = []

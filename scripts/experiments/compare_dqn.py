@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import resource
 import shutil
 import subprocess
@@ -254,7 +255,12 @@ def transfer_ratios(rows: list[dict[str, Any]], evals: list[int]) -> list[str]:
     for obj in sorted({r["object"] for r in rows if r["method"] == "dqn-init"}):
         for n in evals:
             init, scratch = mean_stable(rows, obj, "dqn-init", n), mean_stable(rows, obj, "dqn", n)
-            ratio = f"{init / scratch:.2f}×" if scratch > 0 else "no ratio: from scratch found none"
+            if math.isnan(scratch):
+                ratio = "no from-scratch run"
+            elif scratch > 0:
+                ratio = f"{init / scratch:.2f}×"
+            else:
+                ratio = "no ratio: from scratch found none"
             lines.append(
                 f"- {obj} @{n}: pretrained {init:.1f} against from scratch {scratch:.1f} "
                 f"stable grasps ({ratio}); the cascade {mean_stable(rows, obj, 'cascade', n):.1f}"

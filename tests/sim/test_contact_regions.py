@@ -66,9 +66,17 @@ def test_region_points_lie_on_the_surface_within_the_depth_of_their_face(closed)
     assert len(regions) > 2 * len(reported)
     m, d = closed.model, closed.data
     depth = 5e-4
+    mean_reported = {}
+    for c in reported:
+        mean_reported[c.link] = mean_reported.get(c.link, 0.0) + c.normal
     for c in regions:
         assert np.isclose(np.linalg.norm(c.normal), 1.0)
+        # Into the object, along what MuJoCo reported for the link.
+        towards = mean_reported[c.link] / np.linalg.norm(mean_reported[c.link])
+        assert np.dot(c.normal, towards) > math.cos(math.radians(30)), c
         radial = math.hypot(c.position[0], c.position[1])
+        if radial > 0.03 and 1e-3 < c.position[2] < 0.12 - 1e-3:  # on the side
+            assert np.dot(c.normal, -np.array([c.position[0], c.position[1], 0.0])) > 0, c
         # On the 64-sided mesh: between a facet's middle and its corners, or on a cap.
         on_side = 0.035 * math.cos(math.pi / 64) - 1e-9 <= radial <= 0.035 + 1e-9
         on_cap = min(abs(c.position[2]), abs(c.position[2] - 0.12)) < 1e-9
@@ -95,10 +103,19 @@ def test_each_link_keeps_its_reported_force_and_one_normal_per_face(closed):
         before = sum(c.force for c in reported if c.link == link)
         after = sum(c.force for c in regions if c.link == link)
         assert after == pytest.approx(before, rel=1e-12, abs=1e-12)
-    by_link: dict[str, set] = {}
-    for c in regions:
-        by_link.setdefault(c.link, set()).add(tuple(np.round(c.normal, 12)))
-    assert any(len(normals) == 1 for normals in by_link.values())
+    # A link that got a region (more points than reported) has one normal per touching box.
+    m = closed.model
+    for link in {c.link for c in regions}:
+        points = [c for c in regions if c.link == link]
+        if len(points) <= sum(c.link == link for c in reported):
+            continue
+        normals = {tuple(np.round(c.normal, 12)) for c in points}
+        boxes = sum(
+            1
+            for g in range(m.ngeom)
+            if m.geom_bodyid[g] == m.body(link).id and m.geom_group[g] == 3
+        )
+        assert len(normals) <= boxes, (link, len(normals), boxes)
 
 
 def test_a_larger_depth_finds_more_of_each_face_and_zero_depth_fewer(closed):
