@@ -100,13 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         help="reward.min_epsilon of every run (default: the run's; 0: the paper's rule)",
     )
     parser.add_argument("--json", type=Path, help="append every summary to this JSON-lines file")
-    # the remedies' settings, as in monolithic_remedy
-    parser.add_argument("--step-cost", type=float, default=-0.1)
-    parser.add_argument("--backstep", type=float, default=-1.0)
-    parser.add_argument("--initial-q", type=float, default=1.0)
-    parser.add_argument("--move-q", type=float, default=0.05)
-    parser.add_argument("--random-start-p", type=float, default=0.5)
-    parser.add_argument("--grasp-start-p", type=float, default=0.5)
+    monolithic_remedy.add_remedy_arguments(parser)
     args = parser.parse_args(argv)
 
     print(

@@ -269,6 +269,16 @@ HEADER = (
 )
 
 
+def add_remedy_arguments(parser: argparse.ArgumentParser) -> None:
+    """The remedies' settings (`variant_setup`), shared with cascade_memory.py."""
+    parser.add_argument("--step-cost", type=float, default=-0.1)
+    parser.add_argument("--backstep", type=float, default=-1.0)
+    parser.add_argument("--initial-q", type=float, default=1.0)
+    parser.add_argument("--move-q", type=float, default=0.05)
+    parser.add_argument("--random-start-p", type=float, default=0.5)
+    parser.add_argument("--grasp-start-p", type=float, default=0.5)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--objects", nargs="+", default=["mug", "phone"])
@@ -276,12 +286,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--config", type=Path, help="TOML settings (e.g. another lattice)")
     parser.add_argument("--variants", nargs="+", default=["baseline", *REMEDIES])
-    parser.add_argument("--step-cost", type=float, default=-0.1)
-    parser.add_argument("--backstep", type=float, default=-1.0)
-    parser.add_argument("--initial-q", type=float, default=1.0)
-    parser.add_argument("--move-q", type=float, default=0.05)
-    parser.add_argument("--random-start-p", type=float, default=0.5)
-    parser.add_argument("--grasp-start-p", type=float, default=0.5)
+    add_remedy_arguments(parser)
     parser.add_argument(
         "--min-epsilon",
         type=float,
