@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from grasp_rl.cli.app import app
-from grasp_rl.cli.method_flags import METHOD_OPTION, method_overrides
+from grasp_rl.cli.method_flags import DISTINCT_OPTION, METHOD_OPTION, method_overrides
 from grasp_rl.cli.object_flags import (
     AnySizeOption,
     DensityOption,
@@ -66,6 +66,7 @@ def batch(
     no_cutoff: Annotated[
         bool, typer.Option("--no-cutoff", help="Turn the value cutoff off.")
     ] = False,
+    distinct: Annotated[bool, DISTINCT_OPTION] = False,
     scale: ScaleOption = None,
     mass: MassOption = None,
     density: DensityOption = None,
@@ -102,7 +103,7 @@ def batch(
             raise ConfigError(f"{flag} must be >= 1, got {value}")
     if task_memory is not None and not task_memory > 0:
         raise ConfigError(f"--task-memory must be > 0 MB, got {task_memory}")
-    overrides = method_overrides(method, config, no_cutoff=no_cutoff)
+    overrides = method_overrides(method, config, no_cutoff=no_cutoff, distinct=distinct)
     if budget is not None:
         if budget < 1:
             raise ConfigError(f"--budget must be >= 1 grasp trial, got {budget}")

@@ -1,5 +1,5 @@
-"""The method flags of `train`, `bench` and `batch` (--method, and --stages and --no-cutoff
-checked against the method they go with) and the overrides they make."""
+"""The method flags of `train`, `bench` and `batch` (--method, --distinct, and --stages and
+--no-cutoff checked against the method they go with) and the overrides they make."""
 
 from __future__ import annotations
 
@@ -26,12 +26,21 @@ METHOD_OPTION = typer.Option(
 )
 
 
+DISTINCT_OPTION = typer.Option(
+    "--distinct",
+    help="Look for distinct grasps only (every method): a pose that is the same grasp by "
+    "GraspIt!'s rule as one found already is answered without physics, as a miss, so the "
+    "budget goes to new grasps ([env] distinct).",
+)
+
+
 def method_overrides(
     method: str | None,
     config_file: Path | None,
     *,
     stages: int | None = None,
     no_cutoff: bool = False,
+    distinct: bool = False,
 ) -> dict[str, Any]:
     """The overrides of the method flags: `method` only when given (a config file's method
     holds otherwise), and the method-specific flags checked against the method they go with."""
@@ -54,4 +63,6 @@ def method_overrides(
         if not spec.uses_cutoff:
             raise ConfigError(f"--no-cutoff goes with a method that has the cutoff, not {chosen}")
         out["agent"] = {"cutoff": False}
+    if distinct:
+        out["env"] = {"distinct": True}
     return out

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from grasp_rl.cli.app import app
-from grasp_rl.cli.method_flags import METHOD_OPTION, method_overrides
+from grasp_rl.cli.method_flags import DISTINCT_OPTION, METHOD_OPTION, method_overrides
 from grasp_rl.cli.object_flags import (
     AnySizeOption,
     DensityOption,
@@ -171,6 +171,7 @@ def train(
     no_cutoff: Annotated[
         bool, typer.Option("--no-cutoff", help="Turn the value cutoff off.")
     ] = False,
+    distinct: Annotated[bool, DISTINCT_OPTION] = False,
     seed: Annotated[int | None, typer.Option(help="Random seed (default 0).")] = None,
     workers: Annotated[
         int | None,
@@ -258,6 +259,7 @@ def train(
         given = [flag for flag, value in others.items() if value is not None]
         switches = {
             "--no-cutoff": no_cutoff,
+            "--distinct": distinct,
             "--keep-orientation": keep_orientation,
             "--any-size": any_size,
         }
@@ -286,7 +288,9 @@ def train(
             raise typer.Exit(0)
         _finish(run, quiet=quiet, rerun=not no_rerun, verify=verify, verify_workers=verify_workers)
         return
-    overrides = method_overrides(method, config, stages=stages, no_cutoff=no_cutoff)
+    overrides = method_overrides(
+        method, config, stages=stages, no_cutoff=no_cutoff, distinct=distinct
+    )
     if budget is not None:
         overrides["budget"] = budget
     overrides["object"] = object_overrides(
@@ -338,6 +342,7 @@ def bench(
     no_cutoff: Annotated[
         bool, typer.Option("--no-cutoff", help="A method without its value cutoff.")
     ] = False,
+    distinct: Annotated[bool, DISTINCT_OPTION] = False,
     budget: Annotated[int, typer.Option(help="Grasp trials to spend.")] = 2000,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     scale: ScaleOption = None,
@@ -359,7 +364,7 @@ def bench(
     """
     if budget < 1:
         raise ConfigError(f"--budget must be >= 1 grasp trial, got {budget}")
-    overrides = method_overrides(method, config, no_cutoff=no_cutoff)
+    overrides = method_overrides(method, config, no_cutoff=no_cutoff, distinct=distinct)
     flags = object_overrides(
         object_,
         scale=scale,

@@ -20,7 +20,12 @@ from grasp_rl.env.approach import (
 )
 from grasp_rl.graspset import GraspSet
 from grasp_rl.objects.model import GraspObject
-from grasp_rl.search.evaluation import Evaluation, GraspCollector, GraspEvaluator
+from grasp_rl.search.evaluation import (
+    Evaluation,
+    GraspCollector,
+    GraspEvaluator,
+    duplicate_rule,
+)
 from grasp_rl.search.features import FEATURE_NAMES, CellFeatures
 from grasp_rl.search.grid import ALL_ACTIONS, GRASP, Cell, Grid, GridConfig
 from grasp_rl.search.reward import RewardConfig
@@ -50,6 +55,12 @@ class EnvConfig:
     """Keep the hand where its closing fingers can touch the object: moves to cells from
     which they cannot are masked like collisions (the search spends no trial on poses that
     can only miss), and episodes start at the first such cell along the approach."""
+    distinct: bool = False
+    """Look for distinct grasps only: a grasp at a pose that is the same grasp, by GraspIt!'s
+    rule (max(|dt| / maxRadius, 0.5 angle / pi) < 0.2), as one found already is answered
+    without physics, like one without force closure (``reward.no_closure``), so the learners
+    move on to new grasps (grasp_rl.search.evaluation). The other searches (random, brute
+    force, surface, annealing) read it too."""
     observation: Observation = "cell"
     """``cell``: the lattice cell and the tried flag as ``MultiDiscrete`` from 0; ``features``:
     the cell's features (grasp_rl.search.features) as a float32 ``Box``."""
@@ -167,6 +178,8 @@ class GraspSearchEnv(gym.Env):
             grasp_set if grasp_set is not None else GraspSet.from_object(obj),
             set(known_cells or ()),
         )
+        if self.config.distinct and evaluator.duplicates is None:
+            evaluator.duplicates = duplicate_rule(obj, self)
         self.actions = self.config.actions
         self.grasp_action = self.actions.index(GRASP)
         self.action_space = spaces.Discrete(len(self.actions))

@@ -2,11 +2,13 @@
 
 `Grasp` (grasp) and `GraspSet` (grasp_set), `save_h5`/`load_h5` in ACRONYM's HDF5 layout (hdf5),
 `save_json`/`load_json` (jsonio), `export_grasp_set` with the mesh beside the file (export),
-near-duplicate clustering and GraspIt!'s greedy duplicate count (cluster),
+near-duplicate clustering, GraspIt!'s greedy duplicate count and its test against a growing
+set (cluster),
 `load_grasp_file`/`save_grasp_file` by suffix (files).
 """
 
 from grasp_rl.graspset.cluster import (
+    GraspItDuplicates,
     cluster_grasps,
     cluster_poses,
     distinct,
@@ -31,6 +33,7 @@ __all__ = [
     "JOINT_NAMES",
     "Contacts",
     "Grasp",
+    "GraspItDuplicates",
     "GraspSet",
     "GraspSetError",
     "cluster_grasps",

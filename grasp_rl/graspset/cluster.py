@@ -258,3 +258,54 @@ def n_graspit_distinct(
     else:
         transforms = np.asarray(items, dtype=float).reshape(-1, 4, 4)
     return int(graspit_distinct(transforms, max_radius, threshold).size)
+
+
+class GraspItDuplicates:
+    """Whether a palm pose is the same grasp, by GraspIt!'s rule, as one of a growing set.
+
+    `grasps`: the set a search fills, or what holds it (anything with a ``grasp_set``, such
+    as a run or an env, read anew on every question, so that a set swapped on resume is
+    followed). Its grasps are read as they are added, so the answer always stands against
+    every grasp found so far: `covers(pose)` is True when max(|dt| / max_radius,
+    0.5 angle / pi) < `threshold` for some grasp of the set. Poses are (4, 4) palm-in-object
+    transforms, as `Grasp.transform`.
+    """
+
+    def __init__(
+        self, grasps: Any, max_radius: float, threshold: float = GRASPIT_THRESHOLD
+    ) -> None:
+        radius = float(max_radius)
+        if not (math.isfinite(radius) and radius > 0.0):
+            raise ValueError(f"max_radius must be finite and > 0, got {radius}")
+        self._source = grasps
+        self._limits = _graspit_limits(radius, float(threshold))
+        self._pos = np.empty((0, 3))
+        self._rot = np.empty((0, 9))
+        self._last: Grasp | None = None
+
+    @property
+    def grasp_set(self) -> GraspSet:
+        source = self._source
+        return source if isinstance(source, GraspSet) else source.grasp_set
+
+    def covers(self, transform: npt.ArrayLike) -> bool:
+        """True when the pose duplicates a grasp of the set."""
+        self._sync()
+        if not len(self._pos):
+            return False
+        t = np.asarray(transform, dtype=float).reshape(4, 4)
+        dt2 = np.sum((self._pos - t[:3, 3]) ** 2, axis=1)
+        trace = self._rot @ t[:3, :3].reshape(9)
+        return bool(np.any((dt2 < self._limits[0]) & (trace > self._limits[1])))
+
+    def _sync(self) -> None:
+        grasps = self.grasp_set.grasps
+        n = len(self._pos)
+        if len(grasps) < n or (n and grasps[n - 1] is not self._last):
+            n = 0  # the set was replaced or cut: read it again
+        if len(grasps) == n == len(self._pos):
+            return
+        t = np.array([g.transform for g in grasps[n:]], dtype=float).reshape(-1, 4, 4)
+        self._pos = np.concatenate([self._pos[:n], t[:, :3, 3]])
+        self._rot = np.concatenate([self._rot[:n], t[:, :3, :3].reshape(-1, 9)])
+        self._last = grasps[-1] if grasps else None

@@ -1,15 +1,19 @@
 """Grasp outcomes per lattice cell, shared by every search method.
 
-The simulation is deterministic, so the outcome of a cell is computed once and cached. Three
+The simulation is deterministic, so the outcome of a cell is computed once and cached. These
 sources answer a cell, cheapest first:
 
 1. ``collision``: the open hand intersects the object or the table (python-fcl) — the pose
    is rejected without physics;
 2. ``prescreen``: the volume the fingers sweep while closing (with a safety margin) misses the
    object, so physics could only report no contact — the reward of a miss, without physics;
-3. ``physics``: the MuJoCo grasp executor closes the hand; its contacts feed the GWS reward.
+3. ``duplicate`` (only with `duplicates` set, a search for distinct grasps): the pose is the
+   same grasp by GraspIt!'s rule as one found already — the reward of a grasp without force
+   closure (``reward.no_closure``), so that the learners cut it off and move on, without
+   physics;
+4. ``physics``: the MuJoCo grasp executor closes the hand; its contacts feed the GWS reward.
 
-`physics_evaluations` counts the third kind only (cache misses that ran MuJoCo).
+`physics_evaluations` counts the last kind only (cache misses that ran MuJoCo).
 """
 
 from __future__ import annotations
@@ -20,14 +24,22 @@ from typing import Any, Literal
 import numpy as np
 
 from grasp_rl.collision.checker import HandCollisionChecker
-from grasp_rl.graspset import JOINT_NAMES, Contacts, Grasp, GraspSet
+from grasp_rl.graspset import (
+    JOINT_NAMES,
+    Contacts,
+    Grasp,
+    GraspItDuplicates,
+    GraspSet,
+    max_radius,
+)
 from grasp_rl.objects.model import GraspObject
 from grasp_rl.search.grid import Cell, Grid
 from grasp_rl.search.reward import TERMS, RewardConfig, grasp_reward
 from grasp_rl.sim.executor import ExecutorSettings, GraspExecutor, GraspOutcome
 
-Source = Literal["collision", "prescreen", "physics"]
-_SOURCES: tuple[Source, ...] = ("collision", "prescreen", "physics")
+Source = Literal["collision", "prescreen", "physics", "duplicate"]
+_SOURCES: tuple[Source, ...] = ("collision", "prescreen", "physics", "duplicate")
+"""In checkpoint order (an index per cached cell): new sources go last."""
 
 
 @dataclass(frozen=True)
@@ -61,9 +73,13 @@ class GraspEvaluator:
     reward_config: RewardConfig = field(default_factory=RewardConfig)
     executor_settings: ExecutorSettings | None = None
     prescreen: bool = True
+    duplicates: GraspItDuplicates | None = None
+    """The grasps found so far, when the search looks for distinct grasps only: a cell that
+    duplicates one of them is answered without physics (source ``duplicate``)."""
     physics_evaluations: int = 0
     prescreen_answers: int = 0
     collision_answers: int = 0
+    duplicate_answers: int = 0
     _cache: dict[Cell, Evaluation] = field(default_factory=dict, repr=False)
     _collides: dict[Cell, bool] = field(default_factory=dict, repr=False)
     _reaches: dict[Cell, bool] = field(default_factory=dict, repr=False)
@@ -108,6 +124,9 @@ class GraspEvaluator:
         elif self.prescreen and not self.reaches(cell):
             evaluation = self._without_physics(cell, "prescreen")
             self.prescreen_answers += 1
+        elif self._duplicate(cell):
+            evaluation = duplicate_evaluation(cell, self.reward_config)
+            self.duplicate_answers += 1
         else:
             return self.store(self._physics(cell))
         self._cache[cell] = evaluation
@@ -118,7 +137,10 @@ class GraspEvaluator:
         the evaluations worth handing to another process (grasp_rl.search.parallel)."""
         if cell in self._cache or self.collides(cell):
             return False
-        return not self.prescreen or self.reaches(cell)
+        return (not self.prescreen or self.reaches(cell)) and not self._duplicate(cell)
+
+    def _duplicate(self, cell: Cell) -> bool:
+        return self.duplicates is not None and self.duplicates.covers(self.grid.pose(cell))
 
     def store(self, evaluation: Evaluation) -> Evaluation:
         """Keep a physics evaluation made elsewhere (`physics_evaluation` in a worker) as if
@@ -140,6 +162,7 @@ class GraspEvaluator:
             "physics_evaluations": self.physics_evaluations,
             "prescreen_answers": self.prescreen_answers,
             "collision_answers": self.collision_answers,
+            "duplicate_answers": self.duplicate_answers,
             "term_names": names,
             "cells": np.array([e.cell for e in entries], dtype=np.int64).reshape(-1, 7),
             "source": np.array([_SOURCES.index(e.source) for e in entries], dtype=np.int8),
@@ -156,6 +179,7 @@ class GraspEvaluator:
         self.physics_evaluations = int(data["physics_evaluations"])
         self.prescreen_answers = int(data["prescreen_answers"])
         self.collision_answers = int(data["collision_answers"])
+        self.duplicate_answers = int(data.get("duplicate_answers", 0))
         names = list(data["term_names"])
         self._cache = {}
         for row, cell in enumerate(np.asarray(data["cells"]).reshape(-1, 7)):
@@ -192,6 +216,21 @@ class GraspEvaluator:
             self.grid.pose(cell),
             self.grid.spread(cell),
         )
+
+
+def duplicate_rule(obj: GraspObject, grasps: Any) -> GraspItDuplicates:
+    """GraspIt!'s duplicate test against the grasps found so far (`grasps`: a grasp set, or
+    the run or env that holds it), at `obj`'s size (its largest centre-of-mass-to-vertex
+    distance): what a search for distinct grasps sets as its evaluator's `duplicates`."""
+    return GraspItDuplicates(grasps, max_radius(obj.mesh, obj.com))
+
+
+def duplicate_evaluation(key: Any, config: RewardConfig) -> Evaluation:
+    """The answer at a pose that duplicates a grasp found already: a trial without force
+    closure (``config.no_closure``), which neither ran physics nor is stable."""
+    terms = dict.fromkeys(TERMS, 0.0)
+    terms["no_closure"] = float(config.no_closure)
+    return Evaluation(key, "duplicate", float(config.no_closure), terms, 0.0, 0.0, 0)
 
 
 def physics_evaluation(

@@ -1,8 +1,9 @@
 """Grasp outcomes at continuous palm poses, for the searches that are not on a lattice.
 
 `GraspEvaluator` (grasp_rl.search.evaluation) answers lattice cells; `PoseEvaluator` is its
-equivalent for a (4, 4) palm pose and a spread, with the same three sources, cheapest first
-(open hand in collision, closing sweep that misses, MuJoCo physics), the same collision
+equivalent for a (4, 4) palm pose and a spread, with the same sources, cheapest first
+(open hand in collision, closing sweep that misses, with `duplicates` set a pose that is the
+same grasp as one found already, MuJoCo physics), the same collision
 checker, executor and reward, and the same counters: `physics_evaluations` counts the MuJoCo
 runs only. Nothing is cached across poses, as a continuous search never repeats one. Each
 evaluated pose gets a key ``(index,)`` in a `PoseTable`, which plays the lattice's part for the
@@ -19,9 +20,15 @@ from typing import Any
 import numpy as np
 
 from grasp_rl.collision.checker import HandCollisionChecker
-from grasp_rl.graspset import GraspSet
+from grasp_rl.graspset import GraspItDuplicates, GraspSet
 from grasp_rl.objects.model import GraspObject
-from grasp_rl.search.evaluation import Evaluation, Source, grasp_of, score_outcome
+from grasp_rl.search.evaluation import (
+    Evaluation,
+    Source,
+    duplicate_evaluation,
+    grasp_of,
+    score_outcome,
+)
 from grasp_rl.search.reward import TERMS, RewardConfig, grasp_reward
 from grasp_rl.sim.executor import ExecutorSettings, GraspExecutor
 
@@ -83,9 +90,13 @@ class PoseEvaluator:
     reward_config: RewardConfig = field(default_factory=RewardConfig)
     executor_settings: ExecutorSettings | None = None
     prescreen: bool = True
+    duplicates: GraspItDuplicates | None = None
+    """The grasps found so far, when the search looks for distinct grasps only
+    (`GraspEvaluator.duplicates`)."""
     physics_evaluations: int = 0
     prescreen_answers: int = 0
     collision_answers: int = 0
+    duplicate_answers: int = 0
     table: PoseTable = field(default_factory=PoseTable)
     _last: tuple[bytes, float, bool, bool | None] | None = field(default=None, repr=False)
 
@@ -129,6 +140,9 @@ class PoseEvaluator:
         elif self.prescreen and not self.reaches(pose, spread):
             evaluation = self._without_physics(key, "prescreen")
             self.prescreen_answers += 1
+        elif self.duplicates is not None and self.duplicates.covers(pose):
+            evaluation = duplicate_evaluation(key, self.reward_config)
+            self.duplicate_answers += 1
         else:
             outcome = self.executor.execute(pose, spread)
             reward, info = score_outcome(outcome, self.obj, self.reward_config)
@@ -166,6 +180,7 @@ class PoseEvaluator:
             "physics_evaluations": self.physics_evaluations,
             "prescreen_answers": self.prescreen_answers,
             "collision_answers": self.collision_answers,
+            "duplicate_answers": self.duplicate_answers,
             "table": self.table.arrays(),
         }
 
@@ -173,6 +188,7 @@ class PoseEvaluator:
         self.physics_evaluations = int(data["physics_evaluations"])
         self.prescreen_answers = int(data["prescreen_answers"])
         self.collision_answers = int(data["collision_answers"])
+        self.duplicate_answers = int(data.get("duplicate_answers", 0))
         saved = PoseTable.from_arrays(data["table"])
         self.table.transforms[:], self.table.spreads[:] = saved.transforms, saved.spreads
         self._last = None

@@ -36,7 +36,7 @@ from grasp_rl.search.baselines.annealing import AnnealingCounts, PlannedGrasp, S
 from grasp_rl.search.baselines.energy import HandContacts, SurfaceDistance, contact_energy
 from grasp_rl.search.baselines.surface import SurfaceSampler
 from grasp_rl.search.baselines.uniform import CellIndex, CellSampler
-from grasp_rl.search.evaluation import Evaluation, GraspCollector, GraspEvaluator
+from grasp_rl.search.evaluation import Evaluation, GraspCollector, GraspEvaluator, duplicate_rule
 from grasp_rl.search.grid import Cell, Grid
 from grasp_rl.search.pose_evaluation import PoseCollector, PoseEvaluator, PoseKey, PoseTable
 from grasp_rl.training import rundir
@@ -123,7 +123,11 @@ class RandomRun(_TrialRun):
         super().__init__(config, run_dir, obj=obj, on_episode=on_episode)
         grid = Grid.around(config.grid, self.obj.mesh.bounds)
         self.evaluator = GraspEvaluator(
-            self.obj, grid, reward_config=config.reward, prescreen=config.env.prescreen
+            self.obj,
+            grid,
+            reward_config=config.reward,
+            prescreen=config.env.prescreen,
+            duplicates=duplicate_rule(self.obj, self) if config.env.distinct else None,
         )
         self.collector = GraspCollector(grid, GraspSet.from_object(self.obj))
         self.index = CellIndex(grid)
@@ -210,7 +214,10 @@ class _PoseRun(_TrialRun):
     ) -> None:
         super().__init__(config, run_dir, obj=obj, on_episode=on_episode)
         self.evaluator = PoseEvaluator(
-            self.obj, reward_config=config.reward, prescreen=config.env.prescreen
+            self.obj,
+            reward_config=config.reward,
+            prescreen=config.env.prescreen,
+            duplicates=duplicate_rule(self.obj, self) if config.env.distinct else None,
         )
         self.collector = PoseCollector(self.evaluator.table, GraspSet.from_object(self.obj))
 

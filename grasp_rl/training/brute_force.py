@@ -17,7 +17,7 @@ from typing import Any
 from grasp_rl.graspset import GraspSet, load_h5
 from grasp_rl.objects.model import GraspObject
 from grasp_rl.search.brute_force import allowed_cells
-from grasp_rl.search.evaluation import GraspCollector, GraspEvaluator
+from grasp_rl.search.evaluation import GraspCollector, GraspEvaluator, duplicate_rule
 from grasp_rl.search.grid import Cell, Grid
 from grasp_rl.training import rundir
 from grasp_rl.training.config import TrainConfig
@@ -39,7 +39,11 @@ class BruteForceRun(RunBase):
         super().__init__(config, run_dir, obj=obj, on_episode=on_episode)
         grid = Grid.around(config.grid, self.obj.mesh.bounds)
         self.evaluator = GraspEvaluator(
-            self.obj, grid, reward_config=config.reward, prescreen=config.env.prescreen
+            self.obj,
+            grid,
+            reward_config=config.reward,
+            prescreen=config.env.prescreen,
+            duplicates=duplicate_rule(self.obj, self) if config.env.distinct else None,
         )
         self.collector = GraspCollector(grid, GraspSet.from_object(self.obj))
         self.grasp_trials = 0

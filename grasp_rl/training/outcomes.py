@@ -3,8 +3,10 @@
 Each trial is one of `OUTCOMES`, read from the `Evaluation` that ends an episode (every
 method's `EpisodeRecord` carries it): ``collision`` (the open hand was in the object or the
 table), ``miss`` (fewer than two contacts, physics or prescreen), ``no_force_closure``
-(contacts, epsilon = 0, or a *weak* grasp: epsilon below the reward rule's minimum) and
-``stable`` (what the reward rule calls stable). A run that finds no grasp then says why.
+(contacts, epsilon = 0, or a *weak* grasp: epsilon below the reward rule's minimum),
+``stable`` (what the reward rule calls stable) and, in a search for distinct grasps only
+(``[env] distinct``), ``duplicate`` (the same grasp as one found already, answered without
+physics). A run that finds no grasp then says why.
 The counts sum to the run's grasp trials; the summaries add ``held``, how many of the grasps
 found hold in all six directions once `grasp-rl verify` has tested them (None before).
 """
@@ -15,7 +17,7 @@ from typing import Any
 
 from grasp_rl.search.evaluation import Evaluation
 
-OUTCOMES: tuple[str, ...] = ("miss", "collision", "no_force_closure", "stable")
+OUTCOMES: tuple[str, ...] = ("miss", "collision", "no_force_closure", "duplicate", "stable")
 """The ways a trial ends, in the order the summaries list them."""
 
 
@@ -26,6 +28,8 @@ def outcome_of(evaluation: Evaluation) -> str:
     if evaluation.stable:
         return "stable"
     terms = evaluation.terms
+    if evaluation.source == "duplicate":
+        return "duplicate"
     if evaluation.source == "collision" or terms.get("collision", 0.0) != 0.0:
         return "collision"
     if evaluation.source == "prescreen" or terms.get("miss", 0.0) != 0.0:
@@ -51,7 +55,9 @@ def describe(outcomes: dict[str, Any]) -> str:
     """``missed 200, collided 0, no force closure 112, stable 0[, held 3]`` for a final line."""
     text = (
         f"missed {outcomes['miss']}, collided {outcomes['collision']}, "
-        f"no force closure {outcomes['no_force_closure']}, stable {outcomes['stable']}"
+        f"no force closure {outcomes['no_force_closure']}, "
+        + (f"duplicate {outcomes['duplicate']}, " if outcomes.get("duplicate") else "")
+        + f"stable {outcomes['stable']}"
     )
     if outcomes.get("held") is not None:
         text += f", held {outcomes['held']}"

@@ -270,6 +270,7 @@ class RunBase:
             "physics_evaluations": sum(e.physics_evaluations for e in evaluators),
             "prescreen_answers": sum(e.prescreen_answers for e in evaluators),
             "collision_answers": sum(e.collision_answers for e in evaluators),
+            "duplicate_answers": sum(e.duplicate_answers for e in evaluators),
             "distinct_grasps": counts.grasps,
             "physically_distinct_grasps": counts.physically_distinct,
             "graspit_distinct_grasps": counts.graspit_distinct,

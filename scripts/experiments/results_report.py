@@ -18,9 +18,10 @@ Lattices: ``default`` (1 cm / 30 deg / five spreads, `TrainConfig`'s) and ``coar
 90 deg / three spreads, the paper's scale). Methods: every registered one (``dqn`` needs the
 ``[deep]`` extra; ``td-lambda`` with its default remedies, `[tabular]`), plus
 ``td-lambda-plain`` (the paper's monolithic learner, no remedies) and
-``td-lambda-plain-nocut`` (the same without the value cutoff), for the paper's figures.
-The continuous-pose methods (surface, annealing) do not use the lattice and run under
-``default`` only.
+``td-lambda-plain-nocut`` (the same without the value cutoff), for the paper's figures, and
+``cascade-distinct``, ``random-distinct``, ``annealing-distinct``: the search for distinct
+grasps only (``[env] distinct``, ``--distinct``). The continuous-pose methods (surface,
+annealing) do not use the lattice and run under ``default`` only.
 
     python scripts/experiments/results_report.py --objects mug phone box bottle \\
         --seeds 0 1 2 --budget 10000 --jobs 2 --out runs/report
@@ -48,13 +49,16 @@ LATTICES = {
 }
 METHODS = (
     "cascade",
+    "cascade-distinct",
     "td-lambda",
     "td-lambda-plain",
     "td-lambda-plain-nocut",
     "brute-force",
     "random",
+    "random-distinct",
     "surface",
     "annealing",
+    "annealing-distinct",
     "dqn",
 )
 CONTINUOUS = ("surface", "annealing")
@@ -66,6 +70,11 @@ grasping (the plain monolithic one on a small lattice, once its grasps are cut o
 there, at the trials it reached."""
 CHECKPOINTS = (500, 1000, 2000, 5000, 10_000)
 """Physics evaluations at which the tables read the runs."""
+
+
+def base_method(method: str) -> str:
+    """The registered method a report method runs (``-distinct``: with ``[env] distinct``)."""
+    return method.removesuffix("-distinct")
 
 
 def task_name(obj: str, lattice: str, method: str, seed: int) -> str:
@@ -89,7 +98,7 @@ def run_task(obj: str, lattice: str, method: str, seed: int, budget: int, out: P
         return own.ru_utime + own.ru_stime
 
     data: dict[str, Any] = {
-        "method": "td-lambda" if method.startswith("td-lambda") else method,
+        "method": "td-lambda" if method.startswith("td-lambda") else base_method(method),
         "object": {"name": obj},
         "budget": budget,
         "seed": seed,
@@ -107,6 +116,8 @@ def run_task(obj: str, lattice: str, method: str, seed: int, budget: int, out: P
         }
     if method.endswith("-nocut"):
         data["agent"] = {"cutoff": False}
+    if method.endswith("-distinct"):
+        data["env"] = {"distinct": True}
     config = from_dict(TrainConfig, data)
     config = dataclasses.replace(config, object=ObjectConfig(obj))
     folder = out / task_name(obj, lattice, method, seed)
@@ -440,7 +451,7 @@ def main() -> None:
         for m in args.methods
         for s in args.seeds
         if not (args.out / f"{task_name(o, lat, m, s)}.json").exists()
-        and not (lat != "default" and m in CONTINUOUS)
+        and not (lat != "default" and base_method(m) in CONTINUOUS)
     ]
     total = len(todo)
     running: list[tuple[tuple, subprocess.Popen, float]] = []
