@@ -29,8 +29,8 @@ METHOD_OPTION = typer.Option(
 DISTINCT_OPTION = typer.Option(
     "--distinct",
     help="Look for distinct grasps only (every method): a pose that is the same grasp by "
-    "GraspIt!'s rule as one found already is answered without physics, as a miss, so the "
-    "budget goes to new grasps ([env] distinct).",
+    "GraspIt!'s rule as one found already is answered without physics, as a grasp without "
+    "force closure, and not kept; the learners then move on to new grasps ([env] distinct).",
 )
 
 

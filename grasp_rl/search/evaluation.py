@@ -144,12 +144,17 @@ class GraspEvaluator:
 
     def store(self, evaluation: Evaluation) -> Evaluation:
         """Keep a physics evaluation made elsewhere (`physics_evaluation` in a worker) as if
-        `evaluate` had made it; the one already known for its cell wins."""
+        `evaluate` had made it; the one already known for its cell wins. With `duplicates`,
+        a stable grasp that has become the same grasp as one found while it was simulated
+        is kept as a ``duplicate`` answer (its physics run still counts)."""
         known = self._cache.get(evaluation.cell)
         if known is not None:
             return known
-        self._cache[evaluation.cell] = evaluation
         self.physics_evaluations += 1
+        if evaluation.stable and self._duplicate(evaluation.cell):
+            evaluation = duplicate_evaluation(evaluation.cell, self.reward_config)
+            self.duplicate_answers += 1
+        self._cache[evaluation.cell] = evaluation
         return evaluation
 
     # -- checkpoints ----------------------------------------------------------------------

@@ -79,14 +79,15 @@ COUNTS = (paths.DISTINCT_GRASPS, paths.Q_TABLE_ENTRIES, paths.VALUE_CUTOFFS, pat
 
 def outcome_class(record: EpisodeRecord) -> str:
     """How an episode ended: ``new`` (a stable grasp not found before), ``known`` (stable,
-    found before), ``no-closure`` (contacts without force closure), ``missed`` (fewer than
-    two contacts, or a collision) or ``no-grasp`` (no grasp trial)."""
+    found before, or in a search for distinct grasps the same grasp as one found before),
+    ``no-closure`` (contacts without force closure), ``missed`` (fewer than two contacts, or
+    a collision) or ``no-grasp`` (no grasp trial)."""
     e = record.evaluation
     if e is None:
         return "no-grasp"
     if record.new_grasp:
         return "new"
-    if e.stable:
+    if e.stable or e.source == "duplicate":
         return "known"
     return "no-closure" if e.n_contacts >= 2 else "missed"
 

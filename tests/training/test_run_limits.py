@@ -47,9 +47,12 @@ def test_each_trial_has_one_outcome():
     ]
     for evaluation, expected in cases:
         assert outcome_of(evaluation) == expected
-    counts = dict(zip(OUTCOMES, (2, 0, 1, 3), strict=True))
+    counts = dict(zip(OUTCOMES, (2, 0, 1, 0, 3), strict=True))
     assert describe(counts) == "missed 2, collided 0, no force closure 1, stable 3"
     assert describe({**counts, "held": 1}).endswith(", held 1")
+    assert describe({**counts, "duplicate": 4}) == (
+        "missed 2, collided 0, no force closure 1, duplicate 4, stable 3"
+    )
 
 
 @pytest.mark.parametrize("method", ["td-lambda", "brute-force", "random"])
