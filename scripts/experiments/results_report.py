@@ -5,7 +5,9 @@ Writes a Markdown report (default docs/results.md) and, with matplotlib installe
 (``pip install matplotlib``), its plots as SVG beside it.
 
 Each task (object, lattice, method, seed) runs in its own process, ``--jobs`` at a time, on
-one core (``workers = 1``), to ``--budget`` grasp trials. After every episode it records
+one core (``workers = 1``), to ``--budget`` grasp trials (the cascade to ``--cascade-factor``
+times that, 2 by default: it tries cells again, answered from the cache, and so spends about
+half as many physics evaluations per trial). After every episode it records
 (grasp trials, physics evaluations, CPU seconds of the process), so every budget up to the
 run's is read off one run; then it verifies its grasps (lift and six-way hold, the default
 protocol). "Distinct" is GraspIt!'s rule (two grasps are the same when
@@ -291,6 +293,43 @@ def ratios(tasks: list[dict]) -> list[str]:
     return lines
 
 
+def ratios_at(tasks: list[dict], mark: int) -> list[str]:
+    """The cascade (and the cascade for distinct grasps) ÷ each method at `mark` physics
+    evaluations, default lattice: mean distinct grasps, and mean distinct grasps per CPU
+    second of the search to that mark; runs that did not reach the mark are left out."""
+    lines = [
+        f"| object | cascade | method | distinct at {mark:,}: cascade, method | "
+        "cascade ÷ method, distinct per physics evaluation | per CPU second |",
+        "|---|---|---|---|---|---|",
+    ]
+
+    def means(runs: list[dict]) -> tuple[float, float] | None:
+        points = [p for p in (at_physics(t, mark) for t in runs) if p is not None]
+        if not points or len(points) < len(runs):
+            return None
+        distinct = sum(p["distinct"] for p in points) / len(points)
+        rate = sum(p["distinct"] / max(p["cpu_s"], 1e-9) for p in points) / len(points)
+        return distinct, rate
+
+    for obj in sorted({t["object"] for t in tasks}):
+        mine = [t for t in tasks if t["object"] == obj and t["lattice"] == "default"]
+        by_method = {m: [t for t in mine if t["method"] == m] for m in METHODS}
+        for ref in ("cascade", "cascade-distinct"):
+            ours = means(by_method[ref]) if by_method[ref] else None
+            if ours is None:
+                continue
+            for method in METHODS:
+                theirs = means(by_method[method]) if by_method[method] else None
+                if method == ref or theirs is None:
+                    continue
+                fp = f"{ours[0] / theirs[0]:.1f}" if theirs[0] else "∞"
+                fc = f"{ours[1] / theirs[1]:.1f}" if theirs[1] else "∞"
+                lines.append(
+                    f"| {obj} | {ref} | {method} | {ours[0]:.0f}, {theirs[0]:.0f} | {fp} | {fc} |"
+                )
+    return lines
+
+
 def plots(tasks: list[dict], folder: Path) -> list[str]:
     """SVG plots beside the report (matplotlib); the Markdown lines that show them."""
     try:
@@ -407,6 +446,13 @@ def write_report(tasks: list[dict], path: Path, command: str, note: str = "") ->
         "",
         *ratios(tasks),
         "",
+        "## The cascade against each method at 2,000 physics evaluations (default lattice)",
+        "",
+        "Means over the seeds; the ratio per CPU second is that of the mean distinct grasps "
+        "per CPU second of the search up to the mark.",
+        "",
+        *ratios_at(tasks, 2000),
+        "",
         "## Plots",
         "",
         *plots(tasks, path.parent / "results"),
@@ -423,6 +469,9 @@ def main() -> None:
     parser.add_argument("--lattices", nargs="+", default=list(LATTICES), choices=list(LATTICES))
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     parser.add_argument("--budget", type=int, default=10_000, help="grasp trials per run")
+    parser.add_argument(
+        "--cascade-factor", type=float, default=2.0, help="the cascade's trials per --budget trial"
+    )
     parser.add_argument("--jobs", type=int, default=1, help="runs at the same time")
     parser.add_argument("--out", type=Path, default=Path("runs/report"))
     parser.add_argument("--report", type=Path, default=Path("docs/results.md"))
@@ -460,7 +509,10 @@ def main() -> None:
         while todo and len(running) < args.jobs:
             task = todo.pop(0)
             log = open(args.out / f"{task_name(*task)}.log", "w")
-            child = [sys.executable, __file__, "--budget", str(args.budget), "--out", str(args.out)]
+            budget = args.budget
+            if base_method(task[2]) == "cascade":
+                budget = int(round(args.cascade_factor * budget))
+            child = [sys.executable, __file__, "--budget", str(budget), "--out", str(args.out)]
             proc = subprocess.Popen([*child, "--task", *map(str, task)], stdout=log, stderr=log)
             running.append((task, proc, time.perf_counter()))
         for item in list(running):
