@@ -330,8 +330,9 @@ def ratios_at(tasks: list[dict], mark: int) -> list[str]:
     return lines
 
 
-def plots(tasks: list[dict], folder: Path) -> list[str]:
-    """SVG plots beside the report (matplotlib); the Markdown lines that show them."""
+def plots(tasks: list[dict], folder: Path, prefix: str = "") -> list[str]:
+    """SVG plots beside the report (matplotlib), their names starting with `prefix`; the
+    Markdown lines that show them."""
     try:
         import matplotlib
 
@@ -374,7 +375,7 @@ def plots(tasks: list[dict], folder: Path) -> list[str]:
             axes[0].legend(fontsize=8)
             fig.suptitle(f"{obj}, {lattice} lattice, seed {mine[0]['seed']}")
             fig.tight_layout()
-            name = f"distinct-{obj}-{lattice}.svg"
+            name = f"{prefix}distinct-{obj}-{lattice}.svg"
             fig.savefig(folder / name)
             plt.close(fig)
             shown.append(f"![{obj}, {lattice} lattice]({folder.name}/{name})")
@@ -416,9 +417,9 @@ def plots(tasks: list[dict], folder: Path) -> list[str]:
             ax.legend(fontsize=8)
         fig.suptitle(title)
         fig.tight_layout()
-        fig.savefig(folder / f"{name}.svg")
+        fig.savefig(folder / f"{prefix}{name}.svg")
         plt.close(fig)
-        shown.append(f"![{title}]({folder.name}/{name}.svg)")
+        shown.append(f"![{title}]({folder.name}/{prefix}{name}.svg)")
     return [*shown, ""]
 
 
@@ -455,7 +456,8 @@ def write_report(tasks: list[dict], path: Path, command: str, note: str = "") ->
         "",
         "## Plots",
         "",
-        *plots(tasks, path.parent / "results"),
+        # docs/results.md names its plots plainly; another report prefixes them with its name.
+        *plots(tasks, path.parent / "results", "" if path.stem == "results" else f"{path.stem}-"),
     ]
     tmp = path.with_suffix(".md.tmp")
     tmp.write_text("\n".join(lines) + "\n")
