@@ -97,3 +97,21 @@ def cylinder_run(tmp_path_factory) -> Path:
     AgentRun(config, path).run(progress=False)
     assert len(load_h5(path / "grasps.h5")) >= 3  # the tests that use it need a few grasps
     return path
+
+
+@pytest.fixture(scope="module")
+def cylinder():
+    """The built-in cylinder (docs/design.md's side power grasp is on it)."""
+    from grasp_rl.objects import load_object
+
+    return load_object("cylinder")
+
+
+@pytest.fixture(scope="module")
+def cylinder_grid(cylinder):
+    """A 1 cm / 30° lattice with one spread around the cylinder, on which cell
+    ``(-9, 0, 6, 0, 3, 0, 0)`` is the side power grasp."""
+    from grasp_rl.search.grid import Grid, GridConfig
+
+    config = GridConfig(position_step=0.01, angle_step_deg=30.0, spread_levels_deg=(0.0,))
+    return Grid.around(config, cylinder.mesh.bounds)

@@ -8,14 +8,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from grasp_rl.env import EnvConfig, GraspSearchEnv
-from grasp_rl.objects import load_object
 from grasp_rl.search.evaluation import GraspEvaluator
 from grasp_rl.search.grid import GRASP, Grid, GridConfig
-
-
-@pytest.fixture(scope="module")
-def cylinder():
-    return load_object("cylinder")
 
 
 @pytest.fixture(scope="module")

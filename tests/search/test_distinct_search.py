@@ -15,7 +15,7 @@ from grasp_rl.graspset import Grasp, GraspItDuplicates, GraspSet, graspit_distin
 from grasp_rl.graspset.cluster import max_radius
 from grasp_rl.objects import load_object
 from grasp_rl.search.evaluation import GraspEvaluator, duplicate_rule
-from grasp_rl.search.grid import Grid, GridConfig
+from grasp_rl.search.grid import GridConfig
 from grasp_rl.search.pose_evaluation import PoseEvaluator
 from grasp_rl.search.reward import RewardConfig
 from grasp_rl.training.outcomes import outcome_of
@@ -90,26 +90,15 @@ def test_covering_greedily_keeps_what_graspit_distinct_keeps():
     assert 20 < len(mine) < 300  # both sides of the rule were exercised
 
 
-@pytest.fixture(scope="module")
-def cylinder():
-    return load_object("cylinder")
-
-
-@pytest.fixture(scope="module")
-def grid(cylinder):
-    config = GridConfig(position_step=0.01, angle_step_deg=30.0, spread_levels_deg=(0.0,))
-    return Grid.around(config, cylinder.mesh.bounds)
-
-
-def test_a_duplicate_cell_is_answered_without_physics_as_a_miss(cylinder, grid):
+def test_a_duplicate_cell_is_answered_without_physics_as_a_miss(cylinder, cylinder_grid):
     found = GraspSet.from_object(cylinder)
     config = RewardConfig(no_closure=-3.0)
-    evaluator = GraspEvaluator(cylinder, grid, reward_config=config)
+    evaluator = GraspEvaluator(cylinder, cylinder_grid, reward_config=config)
     evaluator.duplicates = duplicate_rule(cylinder, found)
     first = evaluator.evaluate(POWER)
     assert first.source == "physics" and first.stable
-    found.add(_grasp(grid.pose(POWER)))
-    step = grid.config.position_step / max_radius(cylinder.mesh, cylinder.com)
+    found.add(_grasp(cylinder_grid.pose(POWER)))
+    step = cylinder_grid.config.position_step / max_radius(cylinder.mesh, cylinder.com)
     assert step < 0.2  # one lattice step along the palm's axis is the same grasp
     neighbour = (POWER[0], POWER[1], POWER[2] + 1, *POWER[3:])
     assert evaluator.allowed(neighbour, reachable_only=True)
@@ -121,17 +110,17 @@ def test_a_duplicate_cell_is_answered_without_physics_as_a_miss(cylinder, grid):
     assert outcome_of(answer) == "duplicate"
     assert (evaluator.physics_evaluations, evaluator.duplicate_answers) == (1, 1)
     # Without the rule the same cell runs physics; the checkpoint keeps the answer.
-    assert GraspEvaluator(cylinder, grid).needs_physics(neighbour)
-    again = GraspEvaluator(cylinder, grid)
+    assert GraspEvaluator(cylinder, cylinder_grid).needs_physics(neighbour)
+    again = GraspEvaluator(cylinder, cylinder_grid)
     again.load_state_dict(evaluator.state_dict())
     assert again.evaluate(neighbour).source == "duplicate"
     assert (again.physics_evaluations, again.duplicate_answers) == (1, 1)
 
 
-def test_the_pose_evaluator_answers_duplicates_alike(cylinder, grid):
+def test_the_pose_evaluator_answers_duplicates_alike(cylinder, cylinder_grid):
     found = GraspSet.from_object(cylinder)
     evaluator = PoseEvaluator(cylinder, duplicates=duplicate_rule(cylinder, found))
-    pose = grid.pose(POWER)
+    pose = cylinder_grid.pose(POWER)
     assert evaluator.evaluate(pose, 0.0).stable
     found.add(_grasp(pose))
     shifted = pose.copy()

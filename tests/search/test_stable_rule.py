@@ -13,9 +13,7 @@ from grasp_rl.core.configio import load_toml, save_toml
 from grasp_rl.core.errors import ConfigError
 from grasp_rl.graspset import GraspSet
 from grasp_rl.gws import grasp_quality
-from grasp_rl.objects import load_object
 from grasp_rl.search.evaluation import Evaluation, GraspCollector, GraspEvaluator, score_outcome
-from grasp_rl.search.grid import Grid, GridConfig
 from grasp_rl.search.reward import (
     TERMS,
     RewardConfig,
@@ -173,30 +171,21 @@ def test_bad_minimums_raise(kwargs):
         RewardConfig(**kwargs)
 
 
-@pytest.fixture(scope="module")
-def cylinder():
-    return load_object("cylinder")
-
-
-@pytest.fixture(scope="module")
-def grid(cylinder):
-    config = GridConfig(position_step=0.01, angle_step_deg=30.0, spread_levels_deg=(0.0,))
-    return Grid.around(config, cylinder.mesh.bounds)
-
-
-def test_a_weak_physics_grasp_is_not_collected(cylinder, grid):
+def test_a_weak_physics_grasp_is_not_collected(cylinder, cylinder_grid):
     off = RewardConfig(min_epsilon=0.0)
-    plain = GraspEvaluator(cylinder, grid, reward_config=off).evaluate(POWER)
+    plain = GraspEvaluator(cylinder, cylinder_grid, reward_config=off).evaluate(POWER)
     assert plain.stable and plain.epsilon > 0  # the power grasp holds force closure
     outcome = plain.outcome
     fingers = fingers_touching(c.link for c in outcome.contacts)
     assert fingers >= 1
     strict = RewardConfig(min_epsilon=math.nextafter(plain.epsilon, math.inf))
-    at = GraspEvaluator(cylinder, grid, reward_config=RewardConfig(min_epsilon=plain.epsilon))
+    at = GraspEvaluator(
+        cylinder, cylinder_grid, reward_config=RewardConfig(min_epsilon=plain.epsilon)
+    )
     assert at.evaluate(POWER).reward == plain.reward == plain.epsilon
-    weak = GraspEvaluator(cylinder, grid, reward_config=strict).evaluate(POWER)
+    weak = GraspEvaluator(cylinder, cylinder_grid, reward_config=strict).evaluate(POWER)
     assert weak.epsilon == plain.epsilon and weak.reward == -1.0 and not weak.stable
-    collector = GraspCollector(grid, GraspSet(name="cylinder"))
+    collector = GraspCollector(cylinder_grid, GraspSet(name="cylinder"))
     assert not collector.record(weak, episode=0, trial=0) and len(collector) == 0
     assert collector.record(plain, episode=0, trial=0) and len(collector) == 1
     # the finger rule reads the executor's links

@@ -21,17 +21,11 @@ from grasp_rl.graspset import (
     save_h5,
     save_json,
 )
-from grasp_rl.objects import load_object
 from grasp_rl.sim.executor import pose_from_rpy
 from grasp_rl.verify.verifier import GraspVerifier, RobustSettings, VerifySettings
 
 # The side power grasp of tests/sim/test_executor.py: palm 9 cm from the axis, facing it.
 POWER_GRASP = pose_from_rpy([-0.09, 0.0, 0.06], [0.0, math.pi / 2, 0.0])
-
-
-@pytest.fixture(scope="module")
-def cylinder():
-    return load_object("cylinder")
 
 
 def test_noise_free_robust_epsilon_equals_epsilon(cylinder):
