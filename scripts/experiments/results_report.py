@@ -84,7 +84,9 @@ def task_name(obj: str, lattice: str, method: str, seed: int) -> str:
 
 
 # -- one task, in its own process ---------------------------------------------------------------
-def run_task(obj: str, lattice: str, method: str, seed: int, budget: int, out: Path) -> None:
+def run_task(
+    obj: str, lattice: str, method: str, seed: int, budget: int, out: Path, work: Path
+) -> None:
     import dataclasses
     import resource
 
@@ -122,7 +124,7 @@ def run_task(obj: str, lattice: str, method: str, seed: int, budget: int, out: P
         data["env"] = {"distinct": True}
     config = from_dict(TrainConfig, data)
     config = dataclasses.replace(config, object=ObjectConfig(obj))
-    folder = out / task_name(obj, lattice, method, seed)
+    folder = work / task_name(obj, lattice, method, seed)
     folder.mkdir(parents=True, exist_ok=True)
     trace: list[tuple[int, int, int, float]] = []  # episode, trials, physics, CPU s
 
@@ -135,17 +137,15 @@ def run_task(obj: str, lattice: str, method: str, seed: int, budget: int, out: P
     summary = run.run(progress=False).summary
     search_cpu = cpu() - start
     grasps = load_h5(folder / "grasps.h5")
-    t0 = cpu()
-    verified = verify_grasps(grasps, run.obj, workers=1).results if len(grasps) else {}
-    verify_cpu = cpu() - t0
     radius = max_radius(run.obj.mesh, run.obj.com)
     order = list(grasps)
     transforms = [g.transform for g in order]
-    distinct = {int(i) for i in graspit_distinct(transforms, radius)} if order else set()
-    held = [
-        bool(verified[i].object_in_gripper == 1.0) if i in verified else False
-        for i in range(len(order))
-    ]
+    distinct = sorted(int(i) for i in graspit_distinct(transforms, radius)) if order else []
+    # Only the distinct grasps are verified: the tables count held grasps among them.
+    t0 = cpu()
+    verified = verify_grasps(grasps, run.obj, indices=distinct, workers=1).results
+    verify_cpu = cpu() - t0
+    held_of = {i: bool(verified[i].object_in_gripper == 1.0) for i in distinct}
     record_out = {
         "task": task_name(obj, lattice, method, seed),
         "object": obj,
@@ -156,19 +156,33 @@ def run_task(obj: str, lattice: str, method: str, seed: int, budget: int, out: P
         "search_cpu_s": search_cpu,
         "verify_cpu_s": verify_cpu,
         "trace": trace,
-        "grasps": [
-            {
-                "trial": int(g.trial),
-                "episode": int(g.episode),
-                "distinct": i in distinct,
-                "held": held[i],
-            }
-            for i, g in enumerate(order)
-        ],
+        "grasps": {  # one column per field, in the order found
+            "trial": [int(g.trial) for g in order],
+            "episode": [int(g.episode) for g in order],
+            "distinct": [int(i in held_of) for i in range(len(order))],
+            "held": [int(held_of.get(i, False)) for i in range(len(order))],
+        },
     }
+    record_out["trace"] = thin_trace(trace)
     tmp = out / f".{record_out['task']}.json.tmp"
-    tmp.write_text(json.dumps(record_out) + "\n")
+    tmp.write_text(json.dumps(record_out, separators=(",", ":")) + "\n")
     tmp.replace(out / f"{record_out['task']}.json")
+
+
+TRACE_STEP = 25
+"""The stored trace keeps the first row at or past every multiple of this many physics
+evaluations (and the last row): exact at every checkpoint, fine enough for the plots."""
+
+
+def thin_trace(trace: list) -> list:
+    kept, next_mark = [], 0
+    for row in trace:
+        if row[2] >= next_mark:
+            kept.append(list(row))
+            next_mark = (row[2] // TRACE_STEP + 1) * TRACE_STEP
+    if trace and (not kept or kept[-1] != list(trace[-1])):
+        kept.append(list(trace[-1]))
+    return kept
 
 
 # -- reading the tasks -----------------------------------------------------------------------------
@@ -200,8 +214,21 @@ def mean_spread(values: list[float]) -> str:
     return f"{mean:.0f} ± {sd:.0f}"
 
 
+def load_task(path: Path) -> dict:
+    """One finished task; its grasps as a list of records (stored one column per field)."""
+    task = json.loads(path.read_text())
+    columns = task["grasps"]
+    if isinstance(columns, dict):
+        keys = list(columns)
+        task["grasps"] = [
+            {k: (bool(v) if k in ("distinct", "held") else v) for k, v in zip(keys, row)}
+            for row in zip(*(columns[k] for k in keys), strict=True)
+        ]
+    return task
+
+
 def load_tasks(out: Path) -> list[dict]:
-    return [json.loads(p.read_text()) for p in sorted(out.glob("*.json"))]
+    return [load_task(p) for p in sorted(out.glob("*.json"))]
 
 
 def tables(tasks: list[dict]) -> list[str]:
@@ -231,13 +258,14 @@ def tables(tasks: list[dict]) -> list[str]:
             last = None
             for c in reached:
                 points = [p for p in (at_physics(t, c) for t in runs) if p is not None]
-                if len(points) < len(runs):
+                if not points:
                     cells.append("—")
                     continue
                 last = points
                 cells.append(
                     f"{mean_spread([p['distinct'] for p in points])} "
                     f"({mean_spread([p['held_distinct'] for p in points])})"
+                    + (f" [{len(points)} of {len(runs)}]" if len(points) < len(runs) else "")
                 )
             distinct = [sum(g["distinct"] for g in t["grasps"]) for t in runs]
             held = [sum(g["distinct"] and g["held"] for g in t["grasps"]) for t in runs]
@@ -475,7 +503,12 @@ def main() -> None:
         "--cascade-factor", type=float, default=2.0, help="the cascade's trials per --budget trial"
     )
     parser.add_argument("--jobs", type=int, default=1, help="runs at the same time")
-    parser.add_argument("--out", type=Path, default=Path("runs/report"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("docs/results/runs"), help="one JSON per finished run"
+    )
+    parser.add_argument(
+        "--work", type=Path, default=Path("runs/report"), help="the runs' folders and logs"
+    )
     parser.add_argument("--report", type=Path, default=Path("docs/results.md"))
     parser.add_argument("--quick", action="store_true", help="mug and phone, seed 0, 2000 trials")
     parser.add_argument("--report-only", action="store_true", help="write the report, run nothing")
@@ -485,9 +518,10 @@ def main() -> None:
     if args.quick:
         args.objects, args.seeds, args.budget = ["mug", "phone"], [0], 2000
     args.out.mkdir(parents=True, exist_ok=True)
+    args.work.mkdir(parents=True, exist_ok=True)
     if args.task:
         obj, lattice, method, seed = args.task
-        run_task(obj, lattice, method, int(seed), args.budget, args.out)
+        run_task(obj, lattice, method, int(seed), args.budget, args.out, args.work)
         return
     if "dqn" in args.methods:
         try:
@@ -510,11 +544,12 @@ def main() -> None:
     while not args.report_only and (todo or running):
         while todo and len(running) < args.jobs:
             task = todo.pop(0)
-            log = open(args.out / f"{task_name(*task)}.log", "w")
+            log = open(args.work / f"{task_name(*task)}.log", "w")
             budget = args.budget
             if base_method(task[2]) == "cascade":
                 budget = int(round(args.cascade_factor * budget))
-            child = [sys.executable, __file__, "--budget", str(budget), "--out", str(args.out)]
+            child = [sys.executable, __file__, "--budget", str(budget)]
+            child += ["--out", str(args.out), "--work", str(args.work)]
             proc = subprocess.Popen([*child, "--task", *map(str, task)], stdout=log, stderr=log)
             running.append((task, proc, time.perf_counter()))
         for item in list(running):
