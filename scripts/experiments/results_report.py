@@ -221,7 +221,7 @@ def load_task(path: Path) -> dict:
     if isinstance(columns, dict):
         keys = list(columns)
         task["grasps"] = [
-            {k: (bool(v) if k in ("distinct", "held") else v) for k, v in zip(keys, row)}
+            {k: bool(v) if k in ("distinct", "held") else v for k, v in zip(keys, row, strict=True)}
             for row in zip(*(columns[k] for k in keys), strict=True)
         ]
     return task
