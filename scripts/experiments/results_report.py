@@ -12,9 +12,12 @@ half as many physics evaluations per trial). After every episode it records
 run's is read off one run; then it verifies its grasps (lift and six-way hold, the default
 protocol). "Distinct" is GraspIt!'s rule (two grasps are the same when
 max(|dt| / maxRadius, 0.5 angle / pi) < 0.2), counted greedily in the order found; "held" are
-those of them that hold in all six directions. A finished task leaves OUT/TASK.json and is
-not run again, so an interrupted report goes on where it stopped (``--report-only`` writes
-the report from what is done).
+those of them that hold in all six directions (only the distinct grasps are verified). A
+finished task leaves OUT/TASK.json and is not run again, so an interrupted report goes on
+where it stopped, and the report names the planned runs not done yet (``--report-only``
+writes it from what is done). OUT is ``docs/results/runs`` by default: the runs' results are
+kept with the report (a thinned trace, the grasps' trial, episode, distinct and held), so it
+can be rewritten and extended later; the runs' folders and logs go to ``--work``.
 
 Lattices: ``default`` (1 cm / 30 deg / five spreads, `TrainConfig`'s) and ``coarse`` (2 cm /
 90 deg / three spreads, the paper's scale). Methods: every registered one (``dqn`` needs the
@@ -26,8 +29,9 @@ grasps only (``[env] distinct``, ``--distinct``). The continuous-pose methods (s
 annealing) do not use the lattice and run under ``default`` only.
 
     python scripts/experiments/results_report.py --objects mug phone box bottle \\
-        --seeds 0 1 2 --budget 10000 --jobs 2 --out runs/report
-    python scripts/experiments/results_report.py --quick --out runs/report-quick
+        --seeds 0 1 2 --budget 10000 --jobs 2
+    python scripts/experiments/results_report.py --quick --out runs/report-quick \\
+        --report runs/report-quick.md
 """
 
 from __future__ import annotations
@@ -72,6 +76,8 @@ grasping (the plain monolithic one on a small lattice, once its grasps are cut o
 there, at the trials it reached."""
 CHECKPOINTS = (500, 1000, 2000, 5000, 10_000)
 """Physics evaluations at which the tables read the runs."""
+RATIO_MARKS = (2000, 10_000)
+"""Physics evaluations at which the cascade is set against each method."""
 
 
 def base_method(method: str) -> str:
@@ -152,6 +158,7 @@ def run_task(
         "lattice": lattice,
         "method": method,
         "seed": seed,
+        "budget": budget,
         "summary": summary,
         "search_cpu_s": search_cpu,
         "verify_cpu_s": verify_cpu,
@@ -287,73 +294,40 @@ def tables(tasks: list[dict]) -> list[str]:
     return lines
 
 
-def ratios(tasks: list[dict]) -> list[str]:
-    """Cascade / method in distinct grasps per physics evaluation and per CPU second, at the
-    end of each run, default lattice, per object (mean over seeds of the ratio of means)."""
-    lines = [
-        "| object | method | cascade ÷ method, distinct per physics evaluation | per CPU second |",
-        "|---|---|---|---|",
-    ]
-    for obj in sorted({t["object"] for t in tasks}):
-        mine = [t for t in tasks if t["object"] == obj and t["lattice"] == "default"]
-
-        def rate(method: str, key: str, mine: list[dict] = mine) -> float | None:
-            runs = [t for t in mine if t["method"] == method]
-            if not runs:
-                return None
-            d = sum(sum(g["distinct"] for g in t["grasps"]) for t in runs)
-            cost = sum(
-                t["summary"]["physics_evaluations"] if key == "physics" else t["search_cpu_s"]
-                for t in runs
-            )
-            return d / max(cost, 1e-9)
-
-        ref_p, ref_c = rate("cascade", "physics"), rate("cascade", "cpu")
-        if ref_p is None:
-            continue
-        for method in METHODS[1:]:
-            p, c = rate(method, "physics"), rate(method, "cpu")
-            if p is None:
-                continue
-            fp = f"{ref_p / p:.1f}" if p else "∞"
-            fc = f"{ref_c / c:.1f}" if c else "∞"
-            lines.append(f"| {obj} | {method} | {fp} | {fc} |")
-    return lines
-
-
 def ratios_at(tasks: list[dict], mark: int) -> list[str]:
     """The cascade (and the cascade for distinct grasps) ÷ each method at `mark` physics
     evaluations, default lattice: mean distinct grasps, and mean distinct grasps per CPU
-    second of the search to that mark; runs that did not reach the mark are left out."""
+    second of the search to that mark, over the seeds on which both runs reached the mark."""
     lines = [
-        f"| object | cascade | method | distinct at {mark:,}: cascade, method | "
+        f"| object | cascade | method | seeds | distinct at {mark:,}: cascade, method | "
         "cascade ÷ method, distinct per physics evaluation | per CPU second |",
-        "|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|",
     ]
 
-    def means(runs: list[dict]) -> tuple[float, float] | None:
-        points = [p for p in (at_physics(t, mark) for t in runs) if p is not None]
-        if not points or len(points) < len(runs):
-            return None
+    def reached(runs: list[dict]) -> dict[int, dict]:
+        points = {t["seed"]: at_physics(t, mark) for t in runs}
+        return {seed: p for seed, p in points.items() if p is not None}
+
+    def means(points: list[dict]) -> tuple[float, float]:
         distinct = sum(p["distinct"] for p in points) / len(points)
         rate = sum(p["distinct"] / max(p["cpu_s"], 1e-9) for p in points) / len(points)
         return distinct, rate
 
     for obj in sorted({t["object"] for t in tasks}):
         mine = [t for t in tasks if t["object"] == obj and t["lattice"] == "default"]
-        by_method = {m: [t for t in mine if t["method"] == m] for m in METHODS}
+        by_method = {m: reached([t for t in mine if t["method"] == m]) for m in METHODS}
         for ref in ("cascade", "cascade-distinct"):
-            ours = means(by_method[ref]) if by_method[ref] else None
-            if ours is None:
-                continue
             for method in METHODS:
-                theirs = means(by_method[method]) if by_method[method] else None
-                if method == ref or theirs is None:
+                seeds = sorted(by_method[ref].keys() & by_method[method].keys())
+                if method == ref or not seeds:
                     continue
+                ours = means([by_method[ref][s] for s in seeds])
+                theirs = means([by_method[method][s] for s in seeds])
                 fp = f"{ours[0] / theirs[0]:.1f}" if theirs[0] else "∞"
                 fc = f"{ours[1] / theirs[1]:.1f}" if theirs[1] else "∞"
                 lines.append(
-                    f"| {obj} | {ref} | {method} | {ours[0]:.0f}, {theirs[0]:.0f} | {fp} | {fc} |"
+                    f"| {obj} | {ref} | {method} | {len(seeds)} | {ours[0]:.0f}, {theirs[0]:.0f}"
+                    f" | {fp} | {fc} |"
                 )
     return lines
 
@@ -451,10 +425,38 @@ def plots(tasks: list[dict], folder: Path, prefix: str = "") -> list[str]:
     return [*shown, ""]
 
 
-def write_report(tasks: list[dict], path: Path, command: str, note: str = "") -> None:
+def coverage(tasks: list[dict], planned: list[str]) -> list[str]:
+    """Which of the `planned` task names have no finished run yet, grouped by object, lattice
+    and method."""
+    done = {t["task"] for t in tasks}
+    missing = [name for name in planned if name not in done]
+    if not missing:
+        return [f"All {len(planned)} runs this command plans are done.", ""]
+    groups: dict[str, list[str]] = {}
+    for name in missing:
+        head, seed = name.rsplit("-s", 1)
+        groups.setdefault(head, []).append(seed)
+    return [
+        f"Not run yet: {len(missing)} of the {len(planned)} runs this command plans "
+        "(object-lattice-method: seeds):",
+        "",
+        *(f"- {head}: {', '.join(seeds)}" for head, seeds in groups.items()),
+        "",
+    ]
+
+
+def write_report(
+    tasks: list[dict], path: Path, command: str, note: str = "", planned: list[str] = ()
+) -> None:
     objects = sorted({t["object"] for t in tasks})
     seeds = sorted({t["seed"] for t in tasks})
-    budgets = sorted({t["summary"]["grasp_trials"] for t in tasks})
+    budgets: dict[int, int] = {}
+    for t in tasks:
+        budget = t.get("budget", t["summary"]["grasp_trials"])
+        budgets[budget] = budgets.get(budget, 0) + 1
+    budget_text = ", ".join(
+        f"{b:,} ({n} run{'s' if n != 1 else ''})" for b, n in sorted(budgets.items())
+    )
     lines = [
         "# Results",
         "",
@@ -463,25 +465,30 @@ def write_report(tasks: list[dict], path: Path, command: str, note: str = "") ->
         "",
         f"    {command}",
         "",
-        f"Objects: {', '.join(objects)}; seeds: {', '.join(map(str, seeds))}; up to "
-        f"{max(budgets):,} grasp trials per run; {len(tasks)} runs. Every run on one core; "
-        "CPU seconds are the run's own process, on a shared machine.",
+        f"Objects: {', '.join(objects)}; seeds: {', '.join(map(str, seeds))}; {len(tasks)} "
+        f"runs; budgets in grasp trials: {budget_text}. Every run on one core; CPU seconds are "
+        "the run's own process, on a shared machine.",
         "",
         *([note, ""] if note else []),
+        *coverage(tasks, list(planned)),
         "## Distinct grasps by budget",
         "",
         *tables(tasks),
-        "## The cascade against each method (default lattice, end of each run)",
-        "",
-        *ratios(tasks),
-        "",
-        "## The cascade against each method at 2,000 physics evaluations (default lattice)",
-        "",
-        "Means over the seeds; the ratio per CPU second is that of the mean distinct grasps "
-        "per CPU second of the search up to the mark.",
-        "",
-        *ratios_at(tasks, 2000),
-        "",
+        *[
+            line
+            for mark in RATIO_MARKS
+            for line in (
+                f"## The cascade against each method at {mark:,} physics evaluations "
+                "(default lattice)",
+                "",
+                "Means over the seeds on which both runs reached the mark; the ratio per CPU "
+                "second is that of the mean distinct grasps per CPU second of the search up to "
+                "the mark.",
+                "",
+                *ratios_at(tasks, mark),
+                "",
+            )
+        ],
         "## Plots",
         "",
         # docs/results.md names its plots plainly; another report prefixes them with its name.
@@ -529,15 +536,15 @@ def main() -> None:
         except ImportError:
             print("dqn left out: torch is not installed (pip install -e '.[deep]')", flush=True)
             args.methods = [m for m in args.methods if m != "dqn"]
-    todo = [
+    planned = [
         (o, lat, m, s)
         for o in args.objects
         for lat in args.lattices
         for m in args.methods
         for s in args.seeds
-        if not (args.out / f"{task_name(o, lat, m, s)}.json").exists()
-        and not (lat != "default" and base_method(m) in CONTINUOUS)
+        if not (lat != "default" and base_method(m) in CONTINUOUS)
     ]
+    todo = [t for t in planned if not (args.out / f"{task_name(*t)}.json").exists()]
     total = len(todo)
     running: list[tuple[tuple, subprocess.Popen, float]] = []
     done = 0
@@ -574,7 +581,7 @@ def main() -> None:
         i = shown.index("--note")
         del shown[i : i + 2]
     command = "python scripts/experiments/results_report.py " + " ".join(shown)
-    write_report(tasks, args.report, command, args.note)
+    write_report(tasks, args.report, command, args.note, [task_name(*t) for t in planned])
     print(f"wrote {args.report} from {len(tasks)} runs", flush=True)
 
 
