@@ -38,55 +38,28 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-LATTICES = {
-    "default": None,  # TrainConfig's grid
-    "coarse": {
-        "position_step": 0.02,
-        "angle_step_deg": 90.0,
-        "spread_levels_deg": [0.0, 90.0, 180.0],
-    },
-}
-METHODS = (
-    "cascade",
-    "cascade-distinct",
-    "td-lambda",
-    "td-lambda-plain",
-    "td-lambda-plain-nocut",
-    "brute-force",
-    "random",
-    "random-distinct",
-    "surface",
-    "annealing",
-    "annealing-distinct",
-    "dqn",
+from report_plots import plots
+from report_tables import RATIO_MARKS, coverage, ratios_at, tables
+from report_tasks import (
+    CONTINUOUS,
+    LATTICES,
+    METHODS,
+    base_method,
+    load_tasks,
+    task_name,
+    thin_trace,
 )
-CONTINUOUS = ("surface", "annealing")
-"""Methods in continuous poses: the lattice does not change them, so they run on the default
-one only."""
+
 EPISODES_PER_TRIAL = 5
 """Episodes a run may take per grasp trial of its budget: a learner that circles without
 grasping (the plain monolithic one on a small lattice, once its grasps are cut off) stops
 there, at the trials it reached."""
-CHECKPOINTS = (500, 1000, 2000, 5000, 10_000)
-"""Physics evaluations at which the tables read the runs."""
-RATIO_MARKS = (2000, 10_000)
-"""Physics evaluations at which the cascade is set against each method."""
-
-
-def base_method(method: str) -> str:
-    """The registered method a report method runs (``-distinct``: with ``[env] distinct``)."""
-    return method.removesuffix("-distinct")
-
-
-def task_name(obj: str, lattice: str, method: str, seed: int) -> str:
-    return f"{obj}-{lattice}-{method}-s{seed}"
 
 
 # -- one task, in its own process ---------------------------------------------------------------
@@ -174,275 +147,6 @@ def run_task(
     tmp = out / f".{record_out['task']}.json.tmp"
     tmp.write_text(json.dumps(record_out, separators=(",", ":")) + "\n")
     tmp.replace(out / f"{record_out['task']}.json")
-
-
-TRACE_STEP = 25
-"""The stored trace keeps the first row at or past every multiple of this many physics
-evaluations (and the last row): exact at every checkpoint, fine enough for the plots."""
-
-
-def thin_trace(trace: list) -> list:
-    kept, next_mark = [], 0
-    for row in trace:
-        if row[2] >= next_mark:
-            kept.append(list(row))
-            next_mark = (row[2] // TRACE_STEP + 1) * TRACE_STEP
-    if trace and (not kept or kept[-1] != list(trace[-1])):
-        kept.append(list(trace[-1]))
-    return kept
-
-
-# -- reading the tasks -----------------------------------------------------------------------------
-def at_physics(task: dict, physics: int) -> dict[str, float] | None:
-    """Counts of `task` once it had spent `physics` evaluations (None: it never got there)."""
-    trace = task["trace"]
-    if not trace or trace[-1][2] < physics:
-        return None
-    row = next(r for r in trace if r[2] >= physics)
-    trials, cpu = row[1], row[3]
-    found = [g for g in task["grasps"] if g["trial"] <= trials]
-    return {
-        "stable": len(found),
-        "distinct": sum(g["distinct"] for g in found),
-        "held": sum(g["held"] for g in found),
-        "held_distinct": sum(g["held"] and g["distinct"] for g in found),
-        "cpu_s": cpu,
-        "trials": trials,
-    }
-
-
-def mean_spread(values: list[float]) -> str:
-    if not values:
-        return "—"
-    mean = sum(values) / len(values)
-    if len(values) == 1:
-        return f"{mean:.0f}"
-    sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (len(values) - 1))
-    return f"{mean:.0f} ± {sd:.0f}"
-
-
-def load_task(path: Path) -> dict:
-    """One finished task; its grasps as a list of records (stored one column per field)."""
-    task = json.loads(path.read_text())
-    columns = task["grasps"]
-    if isinstance(columns, dict):
-        keys = list(columns)
-        task["grasps"] = [
-            {k: bool(v) if k in ("distinct", "held") else v for k, v in zip(keys, row, strict=True)}
-            for row in zip(*(columns[k] for k in keys), strict=True)
-        ]
-    return task
-
-
-def load_tasks(out: Path) -> list[dict]:
-    return [load_task(p) for p in sorted(out.glob("*.json"))]
-
-
-def tables(tasks: list[dict]) -> list[str]:
-    lines: list[str] = []
-    groups = sorted({(t["object"], t["lattice"]) for t in tasks})
-    for obj, lattice in groups:
-        mine = [t for t in tasks if t["object"] == obj and t["lattice"] == lattice]
-        seeds = sorted({t["seed"] for t in mine})
-        lines += [
-            f"### {obj}, {lattice} lattice ({len(seeds)} seed{'s' if len(seeds) > 1 else ''})",
-            "",
-            "GraspIt!-distinct grasps (held in all six among them) at each budget of physics "
-            "evaluations, and at the end of the run; mean ± standard deviation over seeds; CPU "
-            "seconds of the search to the end of the run.",
-            "",
-        ]
-        reached = [c for c in CHECKPOINTS if any(at_physics(t, c) for t in mine)]
-        columns = [f"{c:,} evals" for c in reached]
-        columns += ["end of run: distinct (held)", "physics evals", "CPU s", "distinct / CPU min"]
-        head = "| method | " + " | ".join(columns) + " |"
-        lines += [head, "|---" * (len(reached) + 5) + "|"]
-        for method in METHODS:
-            runs = [t for t in mine if t["method"] == method]
-            if not runs:
-                continue
-            cells = []
-            last = None
-            for c in reached:
-                points = [p for p in (at_physics(t, c) for t in runs) if p is not None]
-                if not points:
-                    cells.append("—")
-                    continue
-                last = points
-                cells.append(
-                    f"{mean_spread([p['distinct'] for p in points])} "
-                    f"({mean_spread([p['held_distinct'] for p in points])})"
-                    + (f" [{len(points)} of {len(runs)}]" if len(points) < len(runs) else "")
-                )
-            distinct = [sum(g["distinct"] for g in t["grasps"]) for t in runs]
-            held = [sum(g["distinct"] and g["held"] for g in t["grasps"]) for t in runs]
-            cells.append(f"{mean_spread(distinct)} ({mean_spread(held)})")
-            cells.append(mean_spread([t["summary"]["physics_evaluations"] for t in runs]))
-            ends = [
-                {"distinct": sum(g["distinct"] for g in t["grasps"]), "cpu_s": t["search_cpu_s"]}
-                for t in runs
-            ]
-            last = ends
-            cpu = mean_spread([p["cpu_s"] for p in last]) if last else "—"
-            rate = (
-                mean_spread([60 * p["distinct"] / max(p["cpu_s"], 1e-9) for p in last])
-                if last
-                else "—"
-            )
-            lines.append(f"| {method} | " + " | ".join(cells) + f" | {cpu} | {rate} |")
-        lines.append("")
-    return lines
-
-
-def ratios_at(tasks: list[dict], mark: int) -> list[str]:
-    """The cascade (and the cascade for distinct grasps) ÷ each method at `mark` physics
-    evaluations, default lattice: mean distinct grasps, and mean distinct grasps per CPU
-    second of the search to that mark, over the seeds on which both runs reached the mark."""
-    lines = [
-        f"| object | cascade | method | seeds | distinct at {mark:,}: cascade, method | "
-        "cascade ÷ method, distinct per physics evaluation | per CPU second |",
-        "|---|---|---|---|---|---|---|",
-    ]
-
-    def reached(runs: list[dict]) -> dict[int, dict]:
-        points = {t["seed"]: at_physics(t, mark) for t in runs}
-        return {seed: p for seed, p in points.items() if p is not None}
-
-    def means(points: list[dict]) -> tuple[float, float]:
-        distinct = sum(p["distinct"] for p in points) / len(points)
-        rate = sum(p["distinct"] / max(p["cpu_s"], 1e-9) for p in points) / len(points)
-        return distinct, rate
-
-    for obj in sorted({t["object"] for t in tasks}):
-        mine = [t for t in tasks if t["object"] == obj and t["lattice"] == "default"]
-        by_method = {m: reached([t for t in mine if t["method"] == m]) for m in METHODS}
-        for ref in ("cascade", "cascade-distinct"):
-            for method in METHODS:
-                seeds = sorted(by_method[ref].keys() & by_method[method].keys())
-                if method == ref or not seeds:
-                    continue
-                ours = means([by_method[ref][s] for s in seeds])
-                theirs = means([by_method[method][s] for s in seeds])
-                fp = f"{ours[0] / theirs[0]:.1f}" if theirs[0] else "∞"
-                fc = f"{ours[1] / theirs[1]:.1f}" if theirs[1] else "∞"
-                lines.append(
-                    f"| {obj} | {ref} | {method} | {len(seeds)} | {ours[0]:.0f}, {theirs[0]:.0f}"
-                    f" | {fp} | {fc} |"
-                )
-    return lines
-
-
-def plots(tasks: list[dict], folder: Path, prefix: str = "") -> list[str]:
-    """SVG plots beside the report (matplotlib), their names starting with `prefix`; the
-    Markdown lines that show them."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        return [
-            "(No plots: matplotlib is not installed; `pip install matplotlib` and run again.)",
-            "",
-        ]
-    folder.mkdir(parents=True, exist_ok=True)
-    shown = []
-    for obj in sorted({t["object"] for t in tasks}):
-        for lattice in ("default", "coarse"):
-            mine = [t for t in tasks if t["object"] == obj and t["lattice"] == lattice]
-            if not mine:
-                continue
-            fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-            for method in METHODS:
-                runs = [t for t in mine if t["method"] == method]
-                if not runs:
-                    continue
-                t = runs[0]  # first seed: one curve per method
-                xs, ys, cs = [], [], []
-                distinct_trials = sorted(g["trial"] for g in t["grasps"] if g["distinct"])
-                k = 0
-                for _, trials, physics, cpu in t["trace"]:
-                    while k < len(distinct_trials) and distinct_trials[k] <= trials:
-                        k += 1
-                    xs.append(physics)
-                    cs.append(cpu)
-                    ys.append(k)
-                axes[0].plot(xs, ys, label=method)
-                axes[1].plot(cs, ys, label=method)
-            axes[0].set_xlabel("physics evaluations")
-            axes[1].set_xlabel("CPU seconds of the search")
-            for ax in axes:
-                ax.set_ylabel("GraspIt!-distinct grasps")
-                ax.grid(alpha=0.3)
-            axes[0].legend(fontsize=8)
-            fig.suptitle(f"{obj}, {lattice} lattice, seed {mine[0]['seed']}")
-            fig.tight_layout()
-            name = f"{prefix}distinct-{obj}-{lattice}.svg"
-            fig.savefig(folder / name)
-            plt.close(fig)
-            shown.append(f"![{obj}, {lattice} lattice]({folder.name}/{name})")
-    # The paper's two figures: found grasps against episodes, on the coarse lattice.
-    for title, methods, name in (
-        (
-            "found grasps against episodes: value cutoff and none",
-            ("td-lambda-plain", "td-lambda-plain-nocut"),
-            "paper-cutoff",
-        ),
-        (
-            "found grasps against episodes: RL and brute force",
-            ("td-lambda-plain", "td-lambda", "cascade", "brute-force"),
-            "paper-rl-vs-brute",
-        ),
-    ):
-        objs = sorted(
-            {t["object"] for t in tasks if t["lattice"] == "coarse" and t["method"] in methods}
-        )
-        if not objs:
-            continue
-        fig, axes = plt.subplots(1, len(objs), figsize=(5.5 * len(objs), 4), squeeze=False)
-        for ax, obj in zip(axes[0], objs, strict=True):
-            for method in methods:
-                runs = [
-                    t
-                    for t in tasks
-                    if t["object"] == obj and t["lattice"] == "coarse" and t["method"] == method
-                ]
-                if not runs:
-                    continue
-                t = runs[0]
-                episodes = sorted(g["episode"] for g in t["grasps"])
-                ax.step(episodes, range(1, len(episodes) + 1), where="post", label=method)
-            ax.set_xlabel("episodes")
-            ax.set_ylabel("stable grasps found")
-            ax.set_title(obj)
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
-        fig.suptitle(title)
-        fig.tight_layout()
-        fig.savefig(folder / f"{prefix}{name}.svg")
-        plt.close(fig)
-        shown.append(f"![{title}]({folder.name}/{prefix}{name}.svg)")
-    return [*shown, ""]
-
-
-def coverage(tasks: list[dict], planned: list[str]) -> list[str]:
-    """Which of the `planned` task names have no finished run yet, grouped by object, lattice
-    and method."""
-    done = {t["task"] for t in tasks}
-    missing = [name for name in planned if name not in done]
-    if not missing:
-        return [f"All {len(planned)} runs this command plans are done.", ""]
-    groups: dict[str, list[str]] = {}
-    for name in missing:
-        head, seed = name.rsplit("-s", 1)
-        groups.setdefault(head, []).append(seed)
-    return [
-        f"Not run yet: {len(missing)} of the {len(planned)} runs this command plans "
-        "(object-lattice-method: seeds):",
-        "",
-        *(f"- {head}: {', '.join(seeds)}" for head, seeds in groups.items()),
-        "",
-    ]
 
 
 def write_report(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 import json
 import random
 import subprocess
@@ -16,10 +16,12 @@ SCRIPT = Path(__file__).parents[2] / "scripts" / "experiments" / "results_report
 
 @pytest.fixture(scope="module")
 def report():
-    spec = importlib.util.spec_from_file_location("results_report", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    """`report_tasks`, the module that stores and reads the report's runs."""
+    sys.path.insert(0, str(SCRIPT.parent))  # where the script finds it, as when it runs
+    try:
+        return importlib.import_module("report_tasks")
+    finally:
+        sys.path.remove(str(SCRIPT.parent))
 
 
 def fake_task(trace: list, grasps: list[dict]) -> dict:
