@@ -92,6 +92,25 @@ def test_surface_samples_face_their_point_from_the_outward_normal():
     assert abs(large - 0.02 / 0.024) < 0.03
 
 
+def test_the_default_surface_samples_reach_a_flat_object_on_the_table():
+    """The phone is lower than the open fingers are long: only stand-offs that clear the
+    table are allowed there (with stand-offs of at most 6 cm, none of 400 draws was)."""
+    from grasp_rl.objects.builtins import load_builtin
+    from grasp_rl.search.pose_evaluation import PoseEvaluator
+
+    phone = load_builtin("phone")
+    evaluator = PoseEvaluator(phone)
+    sampler, rng = SurfaceSampler(phone.mesh), np.random.default_rng(0)
+    samples = [sampler.sample(rng) for _ in range(300)]
+    allowed = [s for s in samples if evaluator.allowed(s.pose, s.spread, reachable_only=True)]
+    assert len(allowed) >= 2
+    near = SurfaceConfig(standoff_min=0.01, standoff_max=0.06)
+    assert not any(
+        evaluator.allowed(s.pose, s.spread, reachable_only=True)
+        for s in (SurfaceSampler(phone.mesh, near).sample(rng) for _ in range(300))
+    )
+
+
 def test_the_turn_about_the_normal_keeps_the_approach():
     point, normal = np.array([0.1, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])
     a, b = palm_facing(point, normal, 0.03, 0.0), palm_facing(point, normal, 0.03, math.pi / 2)

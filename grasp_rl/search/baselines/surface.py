@@ -23,9 +23,11 @@ class SurfaceConfig:
 
     standoff_min: float = 0.01
     """Smallest distance from the surface point to the palm along the normal, metres."""
-    standoff_max: float = 0.06
-    """Largest one; the stand-off is uniform in between (the open hand's fingers reach
-    ~0.15 m beyond the palm, so a point up to ~6 cm away lies between them)."""
+    standoff_max: float = 0.18
+    """Largest one; the stand-off is uniform in between. The open hand's fingers reach
+    ~0.15 m beyond the palm, so near the surface they straddle the point, and farther out
+    they clear the table: on the phone (5.5 cm tall) every allowed pose lies 14–18 cm out
+    (with at most 6 cm, 1 pose in 7,000 draws was allowed there)."""
     spread_step_deg: float = 2.0
     """The spread is uniform over the multiples of this many degrees in [0, 180]
     (grasp_rl.search.pose_evaluation.snap_spread says why it is not finer)."""
