@@ -34,7 +34,8 @@ def test_noise_free_robust_epsilon_equals_epsilon(cylinder):
     result = verifier.verify_robust(POWER_GRASP, 0.0)
     assert math.isnan(verifier.verify(POWER_GRASP, 0.0).robust_epsilon)
     assert result.epsilon > 0.2  # the power grasp (docs/design.md): ε ≈ 0.30
-    assert result.robust_epsilon == result.epsilon
+    # equal up to rounding (1 ulp apart on some machines)
+    assert math.isclose(result.robust_epsilon, result.epsilon, rel_tol=1e-9)
     assert result.p_force_closure == 1.0
     # A pose off the object: every sample misses, so nothing has force closure.
     far = pose_from_rpy([-0.5, 0.0, 0.06], [0.0, math.pi / 2, 0.0])

@@ -17,8 +17,9 @@ from grasp_rl.verify.verifier import GraspVerifier
 CYLINDER_GRASPS = {
     # name: palm position (m), roll/pitch/yaw (deg), spread (rad); found by the cascade
     "side": ([-0.09, 0.0, 0.07], [0.0, 90.0, 0.0], 0.0),  # held in all six directions
-    # lost when pulled along -x (under the full one-second protocol too)
-    "some": ([0.0, 0.08, 0.12], [120.0, 60.0, 30.0], math.pi),
+    # lost when pulled one way, held the five others (a grasp this near the edge may change
+    # class with the floating point of the machine: the closing is chaotic, docs/gws.md)
+    "some": ([0.0, 0.085, 0.12], [120.0, 70.0, 30.0], math.pi),
     "dropped": ([0.02, 0.08, 0.12], [60.0, 90.0, 0.0], 0.75 * math.pi),  # lost in all six
 }
 MUG_GRASPS = {
