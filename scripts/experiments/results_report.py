@@ -56,6 +56,8 @@ from report_tasks import (
     thin_trace,
 )
 
+from grasp_rl.core.atomic import atomic_write
+
 EPISODES_PER_TRIAL = 5
 """Episodes a run may take per grasp trial of its budget: a learner that circles without
 grasping (the plain monolithic one on a small lattice, once its grasps are cut off) stops
@@ -144,9 +146,8 @@ def run_task(
         },
     }
     record_out["trace"] = thin_trace(trace)
-    tmp = out / f".{record_out['task']}.json.tmp"
-    tmp.write_text(json.dumps(record_out, separators=(",", ":")) + "\n")
-    tmp.replace(out / f"{record_out['task']}.json")
+    with atomic_write(out / f"{record_out['task']}.json") as tmp:
+        tmp.write_text(json.dumps(record_out, separators=(",", ":")) + "\n")
 
 
 def write_report(
@@ -198,9 +199,8 @@ def write_report(
         # docs/results.md names its plots plainly; another report prefixes them with its name.
         *plots(tasks, path.parent / "results", "" if path.stem == "results" else f"{path.stem}-"),
     ]
-    tmp = path.with_suffix(".md.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(path)
+    with atomic_write(path) as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
 
 
 def main() -> None:
