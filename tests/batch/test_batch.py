@@ -169,7 +169,9 @@ def test_a_dataset_refuses_other_settings(first):
 
 def _interrupt_after_first_result(out: Path) -> threading.Thread:
     def watch() -> None:
-        deadline = time.monotonic() + 60
+        # Generous: on a loaded machine the first of Ray's tasks can take minutes; the
+        # watcher only waits for it, so a short deadline let the whole batch finish.
+        deadline = time.monotonic() + 600
         while time.monotonic() < deadline:
             if (out / INDEX).is_file():
                 os.kill(os.getpid(), signal.SIGINT)  # what Ctrl-C sends to the client
